@@ -5,7 +5,11 @@ Finishing steps (after ``pythonfmu``'s own builder):
    (``unit`` attributes plus a ``UnitDefinitions`` section), which pythonfmu cannot do;
 2. on Linux, when gcc is available, the error proxy (``error_proxy.c``) is compiled and
    becomes the FMU's binary, with pythonfmu's library renamed next to it, so that errors
-   logged by the slave are returned as fmi2Error (see ``slave.py``).
+   logged by the slave are returned as fmi2Error (see ``slave.py``);
+3. inputs that declare ``derivative_of`` (VarSpec) make the FMU interpolate its inputs:
+   ``canInterpolateInputs="true"`` is written into the modelDescription and the proxy maps
+   fmi2SetRealInputDerivatives (order 1) of the base input onto the derivative input (the
+   value references are compiled into the proxy); pythonfmu itself has no such function.
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ from typing import Iterable, Mapping, Sequence
 from pythonfmu.builder import FmuBuilder  # imported first: a loaded FMU may later put its own pythonfmu on sys.path
 
 from .slave import CONFIG_FILE
-from .variables import VarSpec
+from .variables import VarSpec, derivative_pairs
 
 HERE = Path(__file__).resolve().parent
 INNER_SUFFIX = "_pythonfmu"
@@ -79,8 +83,10 @@ def _fmpy_headers() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-def _add_units(xml_bytes: bytes, specs: Sequence[VarSpec]) -> bytes:
+def _add_units(xml_bytes: bytes, specs: Sequence[VarSpec], interpolate: bool = False) -> bytes:
     root = ET.fromstring(xml_bytes)
+    if interpolate:
+        root.find("CoSimulation").set("canInterpolateInputs", "true")
     units = {s.name: s.unit for s in specs if s.type == "Real" and s.unit}
     used = sorted(set(units.values()))
     for sv in root.iter("ScalarVariable"):
@@ -99,15 +105,25 @@ def _add_units(xml_bytes: bytes, specs: Sequence[VarSpec]) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def _compile_proxy(model_identifier: str, out_dir: Path) -> Path | None:
+def _derivative_map(md_xml: bytes, specs: Sequence[VarSpec]) -> list[tuple[int, int]]:
+    """(value reference of an input, value reference of its derivative input) pairs."""
+    vr = {sv.get("name"): int(sv.get("valueReference")) for sv in ET.fromstring(md_xml).iter("ScalarVariable")}
+    return [(vr[u], vr[du]) for u, du in derivative_pairs(specs)]
+
+
+def _compile_proxy(model_identifier: str, out_dir: Path, derivatives: Sequence[tuple[int, int]] = ()) -> Path | None:
     """Compile the error proxy for this platform; None if that is not possible here."""
     if not sys.platform.startswith("linux") or shutil.which("gcc") is None:
         return None
     inner = f"{model_identifier}{INNER_SUFFIX}.so"
     target = out_dir / f"{model_identifier}.so"
+    deriv = []
+    if derivatives:
+        pairs = ",".join(f"{{{u}u,{du}u}}" for u, du in derivatives)
+        deriv = [f"-DDERIV_PAIRS={pairs}", f"-DDERIV_N={len(derivatives)}"]
     cmd = [
         "gcc", "-shared", "-fPIC", "-O2", "-std=gnu11",
-        f"-I{_fmpy_headers()}", f'-DINNER_NAME="{inner}"',
+        f"-I{_fmpy_headers()}", f'-DINNER_NAME="{inner}"', *deriv,
         str(HERE / "error_proxy.c"), "-o", str(target), "-ldl",
     ]
     res = subprocess.run(cmd, capture_output=True, text=True)
@@ -157,7 +173,7 @@ def build_fmu(
         with zipfile.ZipFile(raw) as zin:
             md = zin.read("modelDescription.xml")
             model_id = ET.fromstring(md).find("CoSimulation").get("modelIdentifier")
-            proxy = _compile_proxy(model_id, tmp) if error_proxy else None
+            proxy = _compile_proxy(model_id, tmp, _derivative_map(md, specs)) if error_proxy else None
             with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in zin.infolist():
                     name = item.filename
@@ -165,7 +181,8 @@ def build_fmu(
                         continue
                     data = zin.read(name)
                     if name == "modelDescription.xml":
-                        data = _add_units(data, specs)
+                        # input derivatives need the proxy (pythonfmu's binary has no such function)
+                        data = _add_units(data, specs, interpolate=proxy is not None and bool(derivative_pairs(specs)))
                     if proxy is not None and name == f"binaries/linux64/{model_id}.so":
                         zout.writestr(f"binaries/linux64/{model_id}{INNER_SUFFIX}.so", data)
                         zout.write(proxy, name)

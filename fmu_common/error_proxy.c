@@ -189,9 +189,51 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
     FWD(fmi2GetDirectionalDerivative, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown);
 }
+/* Input derivatives (canInterpolateInputs): pythonfmu has no such function, so the FMU
+   declares for each interpolable input u an ordinary input du (its first time derivative,
+   e.g. load[j].force_rate for load[j].force); DERIV_PAIRS = {vr(u), vr(du)}, ... is compiled
+   in from the variable table. Order 1 sets du through fmi2SetReal; higher orders are
+   accepted and ignored with a warning (the FMU interpolates linearly); an input without a
+   derivative is an error. */
+#ifdef DERIV_PAIRS
+static const fmi2ValueReference deriv_pairs[DERIV_N][2] = {DERIV_PAIRS};
+#endif
+
+static void proxyMessage(Proxy *p, fmi2Status status, const char *category, const char *msg) {
+    if (p->host.logger) p->host.logger(p->host.componentEnvironment, "railtrack", status, category, msg);
+}
+
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    FWD(fmi2SetRealInputDerivatives, vr, nvr, order, value);
+    if (!c) return fmi2Error;
+    fmi2Status worst = fmi2OK;
+    for (size_t i = 0; i < nvr; i++) {
+        long target = -1;
+#ifdef DERIV_PAIRS
+        for (int k = 0; k < DERIV_N; k++)
+            if (deriv_pairs[k][0] == vr[i]) target = (long)deriv_pairs[k][1];
+#endif
+        char msg[200];
+        if (target < 0 || order[i] < 1) {
+            snprintf(msg, sizeof(msg), "fmi2SetRealInputDerivatives: value reference %u (order %d) is not an "
+                     "input with a derivative (see canInterpolateInputs and the *_rate/speed inputs)",
+                     (unsigned)vr[i], (int)order[i]);
+            proxyMessage(P, fmi2Error, "logStatusError", msg);
+            worst = fmi2Error;
+            continue;
+        }
+        if (order[i] > 1) {
+            snprintf(msg, sizeof(msg), "fmi2SetRealInputDerivatives: order %d of value reference %u ignored "
+                     "(inputs are interpolated linearly)", (int)order[i], (unsigned)vr[i]);
+            proxyMessage(P, fmi2Warning, "logStatusWarning", msg);
+            if (worst < fmi2Warning) worst = fmi2Warning;
+            continue;
+        }
+        fmi2ValueReference dvr = (fmi2ValueReference)target;
+        fmi2Status s = fmi2SetReal(c, &dvr, 1, &value[i]);
+        if (s > worst) worst = s;
+    }
+    return worst;
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {

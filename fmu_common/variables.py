@@ -21,7 +21,9 @@ class VarSpec:
     name: structured FMI name (e.g. ``load[1].force``); unit: SI unit string ("1" for
     dimensionless, "" for integers/booleans without unit); start: default value;
     lower/upper: accepted closed range for parameters (None = unbounded), checked by
-    :func:`check_range`; positive: value must be > 0 (and finite).
+    :func:`check_range`; positive: value must be > 0 (and finite); derivative_of: for an
+    input that carries the first time derivative of another input (its name), so that
+    fmi2SetRealInputDerivatives(order 1) on that input sets this one (see build.py).
     """
 
     name: str
@@ -33,6 +35,7 @@ class VarSpec:
     lower: float | None = None
     upper: float | None = None
     positive: bool = False
+    derivative_of: str | None = None
 
     def __post_init__(self) -> None:
         if self.causality not in CAUSALITIES:
@@ -121,6 +124,19 @@ def extract_generated_block(text: str, tag: str) -> str:
     begin, end = f"<!-- BEGIN {tag} -->", f"<!-- END {tag} -->"
     i, j = text.index(begin) + len(begin), text.index(end)
     return text[i:j].strip("\n") + "\n"
+
+
+def derivative_pairs(specs: Sequence[VarSpec]) -> list[tuple[str, str]]:
+    """(input, its first-derivative input) for every input that declares ``derivative_of``."""
+    table = by_name(specs)
+    pairs = []
+    for s in specs:
+        if s.derivative_of is not None:
+            base = table.get(s.derivative_of)
+            if base is None or base.causality != "input" or s.causality != "input" or s.type != "Real":
+                raise ValueError(f"{s.name}: derivative_of = {s.derivative_of!r} must name a Real input (and be one)")
+            pairs.append((base.name, s.name))
+    return pairs
 
 
 def no_feedthrough(specs: Sequence[VarSpec]) -> dict[str, list[str]]:

@@ -42,12 +42,16 @@ def common_parameter_specs(n_wheels: int) -> list[VarSpec]:
 
 def wheel_io_specs(n_wheels: int, starts: Mapping[str, float]) -> tuple[list[VarSpec], list[VarSpec]]:
     """(inputs, outputs) of the wheel interface; output start values from ``starts``."""
-    inputs = [
-        VarSpec(f"wheel[{j}].force", "input", "Real", "N",
-                f"contact force on wheel {j}: compressive >= 0, acting UPWARD on the wheel; held constant over a communication step",
-                starts.get(f"wheel[{j}].static_force", 0.0))
-        for j in range(1, n_wheels + 1)
-    ]
+    inputs = []
+    for j in range(1, n_wheels + 1):
+        inputs += [
+            VarSpec(f"wheel[{j}].force", "input", "Real", "N",
+                    f"contact force on wheel {j}: compressive >= 0, acting UPWARD on the wheel; constant over a communication step unless wheel[{j}].force_rate is set",
+                    starts.get(f"wheel[{j}].static_force", 0.0)),
+            VarSpec(f"wheel[{j}].force_rate", "input", "Real", "N/s",
+                    f"d(wheel[{j}].force)/dt: the force varies linearly within a communication step (0: held constant); also set by fmi2SetRealInputDerivatives(wheel[{j}].force, order 1)",
+                    0.0, derivative_of=f"wheel[{j}].force"),
+        ]
     desc = {
         "displacement": ("m", "vertical displacement of wheel {j} (downward +)"),
         "velocity": ("m/s", "vertical velocity of wheel {j} (downward +)"),
@@ -111,6 +115,7 @@ class VehicleSlave(SafeSlave):
         self._params: dict[str, Any] = {}
         self._model_key: tuple | None = None
         self._x: np.ndarray | None = None
+        self._force_set_time: dict[str, float] = {}  # FMU time at which each wheel force was set
         super().__init__(**kwargs)
         self._param_names = tuple(s.name for s in self.specs if s.causality == "parameter")
 
@@ -157,24 +162,42 @@ class VehicleSlave(SafeSlave):
         self._write_static_outputs()
         self._x = np.concatenate([self._static_q, np.zeros(self._model.n_dof)])
 
+    def _set_value(self, name: str, value: Any) -> None:
+        super()._set_value(name, value)
+        if name.startswith("wheel[") and name.endswith("].force"):
+            self._force_set_time[name] = self.time
+
+    def _forces(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Wheel forces at time t [N] and their rates [N/s]: P(t) = P_set + rate (t - t_set)."""
+        n = self._model.n_wheels
+        forces, rates = np.empty(n), np.empty(n)
+        for j in range(1, n + 1):
+            name = f"wheel[{j}].force"
+            value = float(self.values[name])
+            if not math.isfinite(value):
+                raise ValueError(f"{name} = {value!r} is not a finite number (accepted range (-inf, inf)) [N]")
+            rates[j - 1] = float(self.values[f"{name}_rate"])
+            forces[j - 1] = value + rates[j - 1] * (t - self._force_set_time.get(name, t))
+        return forces, rates
+
     def on_step(self, t: float, h: float) -> None:
         model = self._model
         n = model.n_dof
-        forces = np.empty(model.n_wheels)
-        for j in range(1, model.n_wheels + 1):
-            value = float(self.values[f"wheel[{j}].force"])
-            if not math.isfinite(value):
-                raise ValueError(f"wheel[{j}].force = {value!r} is not a finite number (accepted range (-inf, inf)) [N]")
-            forces[j - 1] = value
+        forces, rates = self._forces(t)
         n_sub = substep_count(h, float(self._params["max_internal_step"]))
-        x = self._integrator.step(self._x, h, model.generalised_load(forces), n_sub=n_sub)
+        if np.any(rates != 0.0):  # first-order hold over the step
+            f1 = forces + rates * h
+            x = self._integrator.step(self._x, h, model.generalised_load(forces), model.generalised_load(f1), n_sub=n_sub)
+            forces = f1
+        else:
+            x = self._integrator.step(self._x, h, model.generalised_load(forces), n_sub=n_sub)
         q, v = x[:n], x[n:]
         a = model.accelerations(q, v, forces)
         self._x = x
         self._write_outputs(q, v, a, (t + h) - self.start_time)
 
     def model_state(self) -> Any:
-        return None if self._x is None else {"x": self._x.copy()}
+        return None if self._x is None else {"x": self._x.copy(), "force_set_time": dict(self._force_set_time)}
 
     def restore_model_state(self, state: Any) -> None:
         if state is None:
@@ -182,6 +205,7 @@ class VehicleSlave(SafeSlave):
             return
         self._ensure_model()  # a state may come from another instance (deserialised)
         self._x = np.array(state["x"], dtype=float)
+        self._force_set_time = dict(state.get("force_set_time", {}))
 
     def get_real(self, vrs):
         """In initialisation mode the outputs (notably wheel[j].static_force) follow the parameters."""

@@ -1,9 +1,15 @@
 """The coupled track + vehicle FMU pair: interface discovery, static start, one exchange step.
 
-The coupling algorithms (``coupling.py``) only see :class:`CoupledFmus`: ``step(P_held)``
-advances both FMUs over one communication step with the contact forces ``P_held`` held
-constant, and returns the interface at the end of the step; ``save()``/``restore()`` roll both
-back (FMU state get/set).
+The coupling algorithms (``coupling.py``) only see :class:`CoupledFmus`: ``step(P_start,
+P_end)`` advances both FMUs over one communication step with the contact forces varying
+linearly from ``P_start`` to ``P_end`` and returns the interface at the end of the step;
+``save()``/``restore()`` roll both back (FMU state get/set).
+
+Continuous loads: an FMU that declares ``canInterpolateInputs`` gets the forces' rate
+(P_end - P_start)/h, and the track its load points' speed, through
+fmi2SetRealInputDerivatives (order 1): the track then moves each load continuously and
+ramps its force inside the step. An FMU that cannot interpolate gets the step's mean force
+(P_start + P_end)/2 held constant (the trapezoidal rule's equivalent for its step).
 """
 from __future__ import annotations
 
@@ -32,6 +38,16 @@ TRACK_ENVELOPES = (
     "envelope.ballast.max_acceleration", "envelope.layer3.max_acceleration",
     "envelope.max_subgrade_force",
 )
+# optional track outputs (constant after initialisation) and parameters: the static shares of
+# the self-weight, of the asphalt beam's weight and the quasi-static envelope, and the
+# reference of the envelopes; a track FMU without them still runs (summary: train_induced only)
+_LAYER_NAMES = ("rail", "sleeper", "ballast", "layer3")
+TRACK_SHARES = tuple(
+    [f"{g}.{k}.displacement" for g in ("self_weight", "beam_weight") for k in _LAYER_NAMES]
+    + ["self_weight.subgrade_force", "beam_weight.subgrade_force"]
+    + [f"quasi_static.{k}.max_displacement" for k in _LAYER_NAMES] + ["quasi_static.max_subgrade_force"]
+)
+TRACK_GRAVITY_PARAMETERS = ("gravity_reference", "subballast_weight")
 
 
 def indexed_count(names, group: str, quantities) -> int:
@@ -96,7 +112,7 @@ class CoupledFmus:
     """Track and vehicle FMUs joined through the wheel/load-point interface."""
 
     def __init__(self, track_path: Path, vehicle_path: Path, contact: HertzContact, profile: Profile,
-                 step: float, t0: float = 0.0):
+                 step: float, t0: float = 0.0, interpolate_inputs: bool = True):
         self.contact, self.profile = contact, profile
         self.h, self.t0 = float(step), float(t0)
         self.k = 0  # communication step counter: t = t0 + k h
@@ -120,8 +136,12 @@ class CoupledFmus:
         self.ch_rail = tr.channel([f"load[{j}].{q}" for j in w for q in ("displacement", "velocity")])
         self.ch_probe = tr.channel(TRACK_PROBES)
         self.ch_env = tr.channel(TRACK_ENVELOPES)
+        self.ch_lderiv = tr.channel([f"load[{j}].x" for j in w] + [f"load[{j}].force" for j in w])
+        self.track_ramps = interpolate_inputs and tr.can_interpolate_inputs
+        self.vehicle_ramps = interpolate_inputs and v.can_interpolate_inputs
         self._load_buf = np.zeros(2 * n)
         self.static_forces = np.zeros(n)
+        self.speed = 0.0
         self.current: Interface | None = None
 
     @property
@@ -143,6 +163,7 @@ class CoupledFmus:
         under them -> Hertz static compression -> wheel start displacements -> vehicle static.
         Call after :meth:`enter_initialization`."""
         v, tr = self.vehicle, self.track
+        self.speed = float(speed)
         v.set_start_values({"x0": x0, "speed": speed})
         P_s = v.get(self.ch_static)
         x = v.get(self.ch_wout)[2::3]
@@ -181,11 +202,24 @@ class CoupledFmus:
     def forces(self, itf: Interface) -> np.ndarray:
         return self.contact.force_from_penetration(itf.delta)
 
-    def step(self, P_held: np.ndarray) -> Interface:
-        """Advance both FMUs by one communication step with the forces P_held [N]."""
+    def step(self, P_start: np.ndarray, P_end: np.ndarray | None = None) -> Interface:
+        """Advance both FMUs by one communication step [t, t + h] with the contact forces
+        going linearly from P_start to P_end [N] (P_end None: held at P_start)."""
         t = self.time
-        self.vehicle.set(self.ch_wforce, P_held)
-        self._set_loads(self.current.x_w, P_held)
+        if P_end is None:
+            P_end = P_start
+        rate = (np.asarray(P_end) - np.asarray(P_start)) / self.h
+        mean = 0.5 * (np.asarray(P_start) + np.asarray(P_end))
+        if self.vehicle_ramps:
+            self.vehicle.set(self.ch_wforce, P_start)
+            self.vehicle.set_derivatives(self.ch_wforce, rate)
+        else:
+            self.vehicle.set(self.ch_wforce, mean)
+        if self.track_ramps:
+            self._set_loads(self.current.x_w, P_start)
+            self.track.set_derivatives(self.ch_lderiv, np.concatenate([np.full(self.n, self.speed), rate]))
+        else:
+            self._set_loads(self.current.x_w, mean)
         self.vehicle.do_step(t, self.h)
         self.track.do_step(t, self.h)
         self.k += 1
@@ -209,7 +243,16 @@ class CoupledFmus:
         return self.track.get(self.ch_probe)
 
     def envelopes(self) -> dict:
-        return dict(zip(TRACK_ENVELOPES, self.track.get(self.ch_env).tolist()))
+        """The track's envelope outputs by name, plus those of :data:`TRACK_SHARES` and the
+        values of :data:`TRACK_GRAVITY_PARAMETERS` that the track FMU has."""
+        out = dict(zip(TRACK_ENVELOPES, self.track.get(self.ch_env).tolist()))
+        shares = [n for n in TRACK_SHARES if self.track.has(n)]
+        if shares:
+            out.update(zip(shares, self.track.get(self.track.channel(shares)).tolist()))
+        params = [n for n in TRACK_GRAVITY_PARAMETERS if self.track.has(n)]
+        for name, value in zip(params, self.track.get_named(*params)):
+            out[name] = bool(value) if self.track.variables[name].type == "Boolean" else int(value)
+        return out
 
     def close(self) -> None:
         for s in (self.vehicle, self.track):

@@ -1,18 +1,23 @@
 """Coupling algorithms: named, swappable objects that advance a CoupledFmus by one step.
 
-Each scheme decides which contact forces to hold over the communication step [t_n, t_n+1]
-(FMU inputs are held constant over a step) and returns the contact forces at t_n+1:
+Each scheme decides how the contact forces go over the communication step [t_n, t_n+1]
+(from P_start to P_end, linearly: the FMUs ramp the force inside the step when they can
+interpolate inputs, else hold the mean, see ``coupled.py``) and returns the contact forces at
+t_n+1:
 
-- ``jacobi``: explicit Jacobi with zero-order hold, P_held = P(t_n). First order; cheap; needs
-  a small step because the Hertz spring is stiff.
-- ``extrapolated``: explicit Jacobi holding the midpoint extrapolation
-  P_held = P_n + (P_n - P_n-1)/2. Second order for smooth forces, same cost as Jacobi.
+- ``jacobi``: explicit Jacobi with zero-order hold, P = P(t_n) over the step. First order;
+  cheap; needs a small step because the Hertz spring is stiff.
+- ``extrapolated``: explicit, the force ramps from P_n to the linear extrapolation
+  2 P_n - P_n-1 (mean P_n + (P_n - P_n-1)/2). Second order for smooth forces, same cost as
+  Jacobi.
 - ``implicit``: trapezoidal coupling solved with FMU state rollback: find P_n+1 such that
-  P_n+1 = Hertz(delta_n+1) when the FMUs are stepped with P_held = (P_n + P_n+1)/2. A
-  quasi-Newton iteration on this contact residual uses the interface Jacobian
-  I + diag(k_H) (S_v + S_t)/2, where S_v, S_t (n_w x n_w) are the one-step compliances of the
-  wheels and the rail to the held forces, measured once at the start by finite differences
-  with rollback. Second order, stable at steps several times larger than Jacobi's.
+  P_n+1 = Hertz(delta_n+1) when the FMUs are stepped with the force ramping from P_n to
+  P_n+1. A quasi-Newton iteration on this contact residual uses the interface Jacobian
+  I + diag(k_H) S, where S (n_w x n_w) is the one-step compliance of the contact
+  compression to P_n+1, measured once at the start by finite differences with rollback and
+  kept current by secant updates. Second order, stable at steps several times larger than
+  Jacobi's; with FMUs that interpolate their inputs and one internal step per communication
+  step it solves the same discrete equations as the monolithic reference.
 """
 from __future__ import annotations
 
@@ -51,7 +56,7 @@ class Jacobi(CouplingScheme):
     default_step = 1e-5
 
     def advance(self, sys):
-        itf = sys.step(self.P)
+        itf = sys.step(self.P, self.P)
         self.stats["fmu_steps"] += 1
         return self._accept(sys.forces(itf))
 
@@ -61,8 +66,8 @@ class Extrapolated(CouplingScheme):
     default_step = 1e-4
 
     def advance(self, sys):
-        held = np.maximum(0.0, 1.5 * self.P - 0.5 * self.P_prev)
-        itf = sys.step(held)
+        end = np.maximum(0.0, 2.0 * self.P - self.P_prev)
+        itf = sys.step(self.P, end)
         self.stats["fmu_steps"] += 1
         return self._accept(sys.forces(itf))
 
@@ -74,7 +79,7 @@ class Implicit(CouplingScheme):
     tol: float = 1e-4          # contact residual, relative to the static wheel load [-]
     max_iter: int = 8
     name: str = field(default="implicit", init=False)
-    default_step: float = field(default=3e-4, init=False)
+    default_step: float = field(default=1.5e-4, init=False)
 
     #: largest default step for smooth excitation [s] (bench/bench_equal_accuracy.py)
     smooth_step: float = field(default=2e-3, init=False)
@@ -82,7 +87,8 @@ class Implicit(CouplingScheme):
     steps_per_wavelength: float = field(default=20.0, init=False)
 
     def step_for(self, sc) -> float:
-        """3e-4 s (verified on the harsh case: a sharp force dip) unless the excitation is
+        """1.5e-4 s (verified on the harsh case: a sharp force dip; 3e-4 s misses its minimum
+        by 1.3 %, as the monolithic trapezoidal solution at 3e-4 s does by 0.7 %) unless the excitation is
         smooth (see :func:`shortest_wavelength`), then 20 steps over the shortest excitation
         wavelength at the vehicle's speed, at most 2e-3 s (both measured against the
         monolithic reference: bench/verify_coupling.py, bench/bench_equal_accuracy.py)."""
@@ -98,17 +104,17 @@ class Implicit(CouplingScheme):
         self.S = self._compliance(sys, P0)
 
     def _compliance(self, sys, P0) -> np.ndarray:
-        """S[i, j] = d(delta_i(t+h)) / d(P_held_j) * -1 [m/N], by finite differences."""
+        """S[i, j] = -d(delta_i(t+h)) / d(P_end_j) [m/N] (force ramping from P0), by finite differences."""
         n = len(P0)
         dP = 0.01 * self.scale
         saved = sys.save()
-        base = sys.step(P0).delta
+        base = sys.step(P0, P0).delta
         sys.restore(saved)
         S = np.empty((n, n))
         for j in range(n):
             P = P0.copy()
             P[j] += dP
-            S[:, j] = -(sys.step(P).delta - base) / dP
+            S[:, j] = -(sys.step(P0, P).delta - base) / dP
             sys.restore(saved)
         sys.free(saved)
         self.stats["fmu_steps"] += n + 1
@@ -116,14 +122,14 @@ class Implicit(CouplingScheme):
 
     def _solve_model(self, contact, delta_free, P_next, eye, iters: int = 20) -> np.ndarray:
         """Solve the contact residual on the linear interface model
-        delta(P_held) = delta_free - S P_held (no FMU step): Newton with P >= 0, to a tenth
+        delta(P_end) = delta_free - S P_end (no FMU step): Newton with P >= 0, to a tenth
         of the tolerance. The FMUs then only confirm (usually one more step)."""
         for _ in range(iters):
-            delta = delta_free - self.S @ (0.5 * (self.P + P_next))
+            delta = delta_free - self.S @ P_next
             r = P_next - contact.force_from_penetration(delta)
             if float(np.max(np.abs(r))) <= 0.1 * self.tol * self.scale:
                 break
-            J = eye + 0.5 * contact.stiffness_from_penetration(delta)[:, None] * self.S
+            J = eye + contact.stiffness_from_penetration(delta)[:, None] * self.S
             P_next = np.maximum(0.0, P_next - np.linalg.solve(J, r))
         return P_next
 
@@ -134,22 +140,21 @@ class Implicit(CouplingScheme):
         eye = np.eye(n)
         prev = None
         for it in range(1, self.max_iter + 1):
-            held = 0.5 * (self.P + P_next)
-            itf = sys.step(held)
+            itf = sys.step(self.P, P_next)
             self.stats["fmu_steps"] += 1
             delta = itf.delta
             if prev is not None:
-                # secant update of the compliance: delta = delta_0 - S P_held, so
-                # -d(delta) = S d(P_held). Each wheel's row gives one scalar secant; the
+                # secant update of the compliance: delta = delta_0 - S P_end, so
+                # -d(delta) = S d(P_end). Each wheel's row gives one scalar secant; the
                 # diagonal (a wheel's own compliance, which changes as it passes between
                 # sleepers) is corrected row by row, the off-diagonal coupling kept.
-                dh, dd = held - prev[0], delta - prev[1]
+                dh, dd = P_next - prev[0], delta - prev[1]
                 ok = np.abs(dh) > 1e-9 * self.scale
                 if ok.any():
                     off = self.S @ dh - np.diag(self.S) * dh
                     idx = np.flatnonzero(ok)
                     self.S[idx, idx] = (-dd[idx] - off[idx]) / dh[idx]
-            prev = (held, delta)
+            prev = (P_next, delta)
             r = P_next - sys.contact.force_from_penetration(delta)
             res = float(np.max(np.abs(r))) / self.scale
             if res <= self.tol:
@@ -157,12 +162,15 @@ class Implicit(CouplingScheme):
             if it == self.max_iter:
                 self.stats["not_converged"] += 1
                 break
-            P_next = self._solve_model(sys.contact, delta + self.S @ held, P_next, eye)
+            P_next = self._solve_model(sys.contact, delta + self.S @ P_next, P_next, eye)
             sys.restore(saved)
         self.stats["iterations"] += it
         self.stats["max_residual"] = max(self.stats["max_residual"], res)
         sys.free(saved)
-        return self._accept(sys.contact.force_from_penetration(itf.delta))
+        # accept the force the FMUs were stepped with (within tol of Hertz(delta)): the next
+        # step starts from it, so the load is continuous across communication points (a
+        # jump would kick every rail mode: a point-force step excites sum_k Y_k^2, growing with K)
+        return self._accept(P_next)
 
 
 def shortest_wavelength(sc) -> float | None:

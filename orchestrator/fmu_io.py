@@ -105,6 +105,20 @@ class FmuSlave:
             ch.buf[i] = float(v)
         self.fmu.fmi2SetReal(self.fmu.component, ch.vrs, ch.n, ch.buf)
 
+    @property
+    def can_interpolate_inputs(self) -> bool:
+        """True when the FMU declares canInterpolateInputs (takes fmi2SetRealInputDerivatives)."""
+        return bool(self.md.coSimulation.canInterpolateInputs)
+
+    def set_derivatives(self, ch: Channel, values, order: int = 1) -> None:
+        """fmi2SetRealInputDerivatives of order ``order`` for the channel's inputs (one call)."""
+        orders = getattr(ch, "_orders", None)
+        if orders is None:
+            orders = ch._orders = (ctypes.c_int * ch.n)(*([int(order)] * ch.n))
+        for i, v in enumerate(values):
+            ch.buf[i] = float(v)
+        self.fmu.fmi2SetRealInputDerivatives(self.fmu.component, ch.vrs, ch.n, orders, ch.buf)
+
     def set_start_values(self, values: dict) -> None:
         """Set parameters/inputs by name (Real, Integer or Boolean as declared)."""
         for name, value in values.items():

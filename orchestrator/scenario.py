@@ -5,8 +5,11 @@ sub-ballast track, ALn 668 at 90 km/h, FRA class 6)::
 
     scheme = "implicit"        # jacobi | extrapolated | implicit
     step = 2e-3                # communication step [s]; default: jacobi 1e-5, extrapolated 1e-4,
-                               # implicit 3e-4, or for smooth excitation 20 steps per shortest
+                               # implicit 1.5e-4, or for smooth excitation 20 steps per shortest
                                # wavelength up to 2e-3 (orchestrator/coupling.py)
+    interpolate_inputs = true  # continuous loads: FMUs that can interpolate inputs get the
+                               # forces' rate and the loads' speed inside each step; false
+                               # holds each step's mean force at the step's start position
     end_time = 2.9             # [s]; default: until the rear wheel is `margin` past the zone
     margin = 5.0               # [m] distance kept from the track ends and past the zone
 
@@ -90,6 +93,7 @@ class Scenario:
     output_interval: float = 5e-4
     plots: bool = True
     blowup_displacement: float = 0.05
+    interpolate_inputs: bool = True
     source: str = "defaults"
 
     def __post_init__(self) -> None:
@@ -126,6 +130,8 @@ class Scenario:
             _positive("contact.c_h", self.c_h, "N/m^1.5")
         if self.end_time is not None:
             _positive("end_time", self.end_time, "s")
+        if not isinstance(self.interpolate_inputs, bool):
+            raise ValueError(f"interpolate_inputs = {self.interpolate_inputs!r} must be true or false")
         if not (math.isfinite(self.margin) and self.margin >= 0):
             raise ValueError(f"margin = {self.margin!r} m must be >= 0")
         ir = self.irregularity
@@ -149,7 +155,7 @@ def _positive(name: str, value, unit: str) -> None:
 
 
 # ---------------------------------------------------------------------- TOML
-_TOP = {"scheme", "step", "end_time", "margin", "track", "vehicle", "contact", "irregularity", "output"}
+_TOP = {"scheme", "step", "end_time", "margin", "interpolate_inputs", "track", "vehicle", "contact", "irregularity", "output"}
 _SECTIONS = {
     "track": {"fmu", "parameters"},
     "vehicle": {"fmu", "speed", "x0", "parameters"},
@@ -200,7 +206,8 @@ def scenario_from_dict(data: dict, source: str = "dict", base_dir: Path | None =
         wheel_radius=float(co.get("wheel_radius", d.wheel_radius)), c_h=co.get("c_h"),
         irregularity=irr, output_interval=float(out.get("interval", d.output_interval)),
         plots=bool(out.get("plots", d.plots)),
-        blowup_displacement=float(out.get("blowup_displacement", d.blowup_displacement)), source=source,
+        blowup_displacement=float(out.get("blowup_displacement", d.blowup_displacement)),
+        interpolate_inputs=data.get("interpolate_inputs", d.interpolate_inputs), source=source,
     )
     sc.check()
     return sc

@@ -45,3 +45,18 @@ def test_implicit_beats_jacobi_at_a_4x_larger_step(harsh):
     e_imp = max(relative_errors(headline(run(sc.with_(scheme="implicit", step=h)).summary), ref).values())
     e_jac = max(relative_errors(headline(run(sc.with_(scheme="jacobi", step=h)).summary), ref).values())
     assert e_imp < 5e-3 < e_jac
+
+
+def test_implicit_with_one_internal_step_is_the_monolithic_discretisation(harsh):
+    """Continuous loads + trapezoidal coupling + one internal FMU step per communication step
+    solve the same discrete equations as the monolithic reference at that step: the results
+    agree to the coupling tolerance (1e-4 of the static load), far below the step's own error."""
+    sc, ref = harsh
+    h = 3e-4
+    params = dict(sc.track_parameters, max_internal_step=h)
+    r = run(sc.with_(scheme="implicit", step=h, track_parameters=params, vehicle_parameters={"max_internal_step": h}))
+    mono = headline(solve_reference(sc, h))
+    err = relative_errors(headline(r.summary), mono)
+    assert max(err.values()) < 2e-4, err
+    # while the step itself is far from converged on this harsh case
+    assert max(relative_errors(mono, ref).values()) > 10 * max(err.values())

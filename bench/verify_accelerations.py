@@ -1,0 +1,93 @@
+"""Convergence of the max |acceleration| of every track level on the default pass.
+
+The default pass (asphalt track, N = 160 sleepers, ALn 668 at 25 m/s, FRA class 6, implicit
+coupling) is run at the communication step h of the study and at h/2 and h/4, and with the
+rail and sub-ballast mode counts K and 2K; each run prints the max |acceleration| over the
+evaluation zone of the rail (at the sleepers), sleeper, ballast and layer 3, and the peak
+contact force. The relative changes h -> h/2 and K -> 2K are the numerical-error estimate of
+the accelerations (target: <= 5 % for the rail).
+
+``--zoh`` adds the same runs with the loads held constant over each step (scenario
+``interpolate_inputs = false``: the step's mean force at the step's start position, as the
+FMUs were driven before they moved their loads continuously): their rail acceleration grows
+as 1/h, a numerical artefact of the force jumps at the communication points.
+
+Usage: python bench/verify_accelerations.py [--fmus build] [--zoh] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import Timer, default_scenario, ensure_fmus, single_threaded_blas  # noqa: E402
+
+from orchestrator.run import run  # noqa: E402
+from orchestrator.scenario import MODES_PER_SLEEPER, DEFAULT_N_SLEEPERS  # noqa: E402
+
+LEVELS = ("rail", "sleeper", "ballast", "layer3")
+
+
+def one(fmus: Path, h: float, K: int, interpolate: bool) -> dict:
+    N = DEFAULT_N_SLEEPERS
+    sc = default_scenario(fmus, step=h, interpolate_inputs=interpolate,
+                          track_parameters={"n_sleepers": N, "n_modes_rail": K, "n_modes_subballast": K})
+    with Timer() as t:
+        r = run(sc)
+    s = r.summary
+    if s["status"] != "completed":
+        raise RuntimeError(f"run h = {h:g} s, K = {K} did not complete: {s['reason']}")
+    return {"h": h, "K": K, "interpolate_inputs": interpolate, "wall_s": round(t.s, 2),
+            "max_abs_acceleration": s["max_abs_acceleration"], "peak_contact_force": s["peak_contact_force"]}
+
+
+def rel(a: float, b: float) -> float:
+    return abs(a - b) / abs(b)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--fmus", default="build")
+    ap.add_argument("--zoh", action="store_true", help="also run with the loads held over each step")
+    ap.add_argument("--json", action="store_true", help="print one JSON line at the end")
+    args = ap.parse_args(argv)
+    fmus = ensure_fmus(Path(args.fmus))
+    h0 = default_scenario(fmus).comm_step
+    K0 = MODES_PER_SLEEPER * DEFAULT_N_SLEEPERS
+    plan = [(h0, K0), (h0 / 2, K0), (h0 / 4, K0), (h0, 2 * K0)]
+    modes = [True] + ([False] if args.zoh else [])
+    rows = []
+    with single_threaded_blas():
+        for interp in modes:
+            for h, K in plan:
+                rows.append(one(fmus, h, K, interp))
+    print(f"{'loads':<11} {'h [s]':>8} {'K':>5} " + " ".join(f"{l + ' [m/s2]':>15}" for l in LEVELS)
+          + f" {'peak P [N]':>11} {'wall [s]':>8}")
+    for r in rows:
+        acc = r["max_abs_acceleration"]
+        print(f"{'continuous' if r['interpolate_inputs'] else 'held (ZOH)':<11} {r['h']:>8.2e} {r['K']:>5d} "
+              + " ".join(f"{acc[l]:>15.4g}" for l in LEVELS) + f" {r['peak_contact_force']:>11.1f} {r['wall_s']:>8.2f}")
+    changes = {}
+    for interp in modes:
+        sub = [r for r in rows if r["interpolate_inputs"] == interp]
+        base, half, quarter, fine = sub
+        key = "continuous" if interp else "zoh"
+        changes[key] = {
+            "h_to_h/2": {l: rel(half["max_abs_acceleration"][l], base["max_abs_acceleration"][l]) for l in LEVELS},
+            "h/2_to_h/4": {l: rel(quarter["max_abs_acceleration"][l], half["max_abs_acceleration"][l]) for l in LEVELS},
+            "K_to_2K": {l: rel(fine["max_abs_acceleration"][l], base["max_abs_acceleration"][l]) for l in LEVELS},
+        }
+        print(f"\nrelative change ({key}):")
+        for what, d in changes[key].items():
+            print(f"  {what:<11} " + "  ".join(f"{l} {100 * v:6.2f} %" for l, v in d.items()))
+    out = {"h": h0, "K": K0, "runs": rows, "changes": changes}
+    if args.json:
+        print(json.dumps(out))
+    return out
+
+
+if __name__ == "__main__":
+    main()
