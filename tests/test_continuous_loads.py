@@ -184,3 +184,16 @@ def test_vehicle_force_rate_matches_fine_held_steps(fmu_dir):
     finally:
         a.close()
         b.close()
+
+
+def test_derivative_pairs_are_checked():
+    from fmu_common.variables import VarSpec, derivative_pairs
+
+    u = VarSpec("u", "input", "Real", "N", "u", 0.0)
+    du = VarSpec("du", "input", "Real", "N/s", "du/dt", 0.0, derivative_of="u")
+    assert derivative_pairs([u, du]) == [("u", "du")]
+    with pytest.raises(ValueError, match="derivative_of"):
+        derivative_pairs([u, VarSpec("dv", "input", "Real", "N/s", "dv/dt", 0.0, derivative_of="v")])
+    with pytest.raises(ValueError, match="derivative_of"):
+        derivative_pairs([VarSpec("p", "parameter", "Real", "N", "p", 0.0),
+                          VarSpec("dp", "input", "Real", "N/s", "dp/dt", 0.0, derivative_of="p")])
