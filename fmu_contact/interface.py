@@ -3,10 +3,13 @@
 Per contact j = 1..n (n fixed at build time, ``{"n_contacts": n}``, default 4):
 
 - inputs ``contact[j].wheel_displacement`` z_w [m], ``contact[j].rail_displacement`` z_r [m]
-  (both downward +) and ``contact[j].x`` [m] (position along the track);
-- outputs ``contact[j].force`` P = C_H max(0, delta)^(3/2) [N], ``contact[j].irregularity``
-  z_0(x) [m] and ``contact[j].compression`` delta = z_w - z_r - z_0 [m], all recomputed
-  whenever an input is set (direct feedthrough, declared in ModelStructure);
+  (both downward +), ``contact[j].x`` [m] (position along the track) and the velocities
+  ``contact[j].wheel_velocity`` v_w, ``contact[j].rail_velocity`` v_r [m/s] (downward +) and the
+  rail slope ``contact[j].rail_slope`` s_r = dz_r/dx [-] under the wheel;
+- outputs ``contact[j].force`` P = C_H max(0, delta)^(3/2) [N], ``contact[j].force_rate``
+  dP/dt = 1.5 C_H max(0, delta)^(1/2) (v_w - v_r - (s_r + z_0'(x)) V) [N/s] (V: parameter ``speed``),
+  ``contact[j].irregularity`` z_0(x) [m] and ``contact[j].compression`` delta = z_w - z_r - z_0
+  [m], all recomputed whenever an input is set (direct feedthrough, declared in ModelStructure);
 - parameter ``contact[j].force_start`` [N] for the static start (``static_start``).
 
 ``irregularity.csv_file`` is a String parameter, outside the VarSpec table (VarSpec has no
@@ -28,12 +31,13 @@ STRING_PARAMETERS = (
      "irregularity.kind = 2: CSV profile (columns x [m], z [m]); a relative name is looked up in the "
      "FMU's resources folder (a file bundled at build time), an absolute path is used as is"),
 )
-INPUTS = ("wheel_displacement", "rail_displacement", "x")
-OUTPUTS = ("force", "irregularity", "compression")
+INPUTS = ("wheel_displacement", "rail_displacement", "x", "wheel_velocity", "rail_velocity", "rail_slope")
+OUTPUTS = ("force", "force_rate", "irregularity", "compression")
 #: output quantity -> the inputs of the same contact it depends on directly
 DEPENDS_ON = {
-    "force": INPUTS,
-    "compression": INPUTS,
+    "force": INPUTS[:3],
+    "force_rate": INPUTS,
+    "compression": INPUTS[:3],
     "irregularity": ("x",),
 }
 
@@ -57,8 +61,12 @@ def variable_specs(config: dict) -> list[VarSpec]:
                 "Hertz coefficient C_H; 0 = computed from wheel_radius, > 0 overrides wheel_radius", 0.0, lower=0.0),
         VarSpec("static_start", "parameter", "Boolean", "",
                 "when true, contact[j].force equals contact[j].force_start in initialisation mode and until the "
-                "inputs are first set at a communication point after the start time (see fmu_contact/README.md)",
+                "inputs are first set at a communication point after the start time, and contact[j].force_rate "
+                "is 0 meanwhile (see fmu_contact/README.md)",
                 False),
+        VarSpec("speed", "parameter", "Real", "m/s",
+                "speed V of the wheels along the track, d(contact[j].x)/dt: the irregularity's rate z_0'(x) V "
+                "in contact[j].force_rate", 0.0),
         VarSpec("irregularity.kind", "parameter", "Integer", "",
                 "track irregularity z_0: 0 = none, 1 = FRA spectrum synthesis, 2 = CSV profile", KIND_NONE,
                 lower=0, upper=2),
@@ -98,12 +106,23 @@ def variable_specs(config: dict) -> list[VarSpec]:
             VarSpec(f"contact[{j}].rail_displacement", "input", "Real", "m",
                     f"rail displacement z_r under wheel {j} (downward +)", 0.0),
             VarSpec(f"contact[{j}].x", "input", "Real", "m", f"position of wheel {j} along the track", 0.0),
+            VarSpec(f"contact[{j}].wheel_velocity", "input", "Real", "m/s",
+                    f"vertical velocity v_w of wheel {j} (downward +; for contact[{j}].force_rate only)", 0.0),
+            VarSpec(f"contact[{j}].rail_velocity", "input", "Real", "m/s",
+                    f"rail velocity v_r under wheel {j} (downward +; for contact[{j}].force_rate only)", 0.0),
+            VarSpec(f"contact[{j}].rail_slope", "input", "Real", "1",
+                    f"rail slope dz_r/dx under wheel {j} (the track's load[{j}].slope; for contact[{j}].force_rate "
+                    "only: the rail under a wheel moving at V changes at v_r + V dz_r/dx)", 0.0),
         ]
     for j in range(1, n + 1):
         specs += [
             VarSpec(f"contact[{j}].force", "output", "Real", "N",
                     f"contact force P_{j} = C_H max(0, compression)^(3/2): compressive >= 0, upward on the wheel "
                     "and downward on the rail", 0.0),
+            VarSpec(f"contact[{j}].force_rate", "output", "Real", "N/s",
+                    f"dP_{j}/dt at the communication point = 1.5 C_H max(0, compression)^(1/2) (wheel_velocity - "
+                    "rail_velocity - (rail_slope + z_0'(x)) speed); 0 in separation and during the static-start hold (for an "
+                    "external master's first-order hold of the force over a step)", 0.0),
             VarSpec(f"contact[{j}].irregularity", "output", "Real", "m",
                     f"track irregularity z_0 at contact[{j}].x (positive = rail top lower than nominal)", 0.0),
             VarSpec(f"contact[{j}].compression", "output", "Real", "m",

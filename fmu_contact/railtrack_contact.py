@@ -5,6 +5,15 @@ A thin pythonfmu slave over :mod:`orchestrator.contact` and :mod:`orchestrator.i
 feedthrough): they are recomputed whenever an input is set, so a master may set the inputs
 after a doStep and read the forces at once. The FMU has no dynamic state; doStep only
 advances its time.
+
+``contact[j].force_rate`` is the time derivative of the force at the communication point,
+dP/dt = k_H(delta) d(delta)/dt with k_H = 1.5 C_H max(0, delta)^(1/2) and
+d(delta)/dt = v_w - v_r - (s_r + z_0'(x)) V (s_r = dz_r/dx: the rail under a moving wheel
+changes at its velocity plus V times its slope): the chain rule on the force the FMU computes, with the
+profile's own derivative ``Profile.slope`` (the exact derivative of the evaluated z_0: the
+cubic Hermite interpolant of the FRA harmonic sum, whose nodal slopes are the analytic sum
+of Omega_k a_k cos(...); the linear interpolant of a measured profile, right-hand slope at
+its samples; the product rule through the raised-cosine fade-in).
 """
 from __future__ import annotations
 
@@ -50,6 +59,9 @@ class RailtrackContact(SafeSlave):
         self._zw = [f"contact[{j}].wheel_displacement" for j in range(1, n + 1)]
         self._zr = [f"contact[{j}].rail_displacement" for j in range(1, n + 1)]
         self._x = [f"contact[{j}].x" for j in range(1, n + 1)]
+        self._vw = [f"contact[{j}].wheel_velocity" for j in range(1, n + 1)]
+        self._vr = [f"contact[{j}].rail_velocity" for j in range(1, n + 1)]
+        self._sr = [f"contact[{j}].rail_slope" for j in range(1, n + 1)]
         self._x_index = {name: j for j, name in enumerate(self._x)}
         self._p_start = [f"contact[{j}].force_start" for j in range(1, n + 1)]
         for name, default, desc in STRING_PARAMETERS:
@@ -140,10 +152,17 @@ class RailtrackContact(SafeSlave):
         z0 = np.asarray(self._profile(x), dtype=float)
         delta = np.array([float(v[n]) for n in self._zw]) - np.array([float(v[n]) for n in self._zr]) - z0
         force = self._contact.force_from_penetration(delta)
+        # dP/dt = k_H(delta) (v_w - v_r - (s_r + z_0'(x)) V); k_H = 0 in separation (delta <= 0)
+        slope = np.array([float(v[n]) for n in self._sr]) + np.asarray(self._profile.slope(x), dtype=float)
+        ddelta = (np.array([float(v[n]) for n in self._vw]) - np.array([float(v[n]) for n in self._vr])
+                  - slope * float(v["speed"]))
+        rate = self._contact.stiffness_from_penetration(delta) * ddelta
         if self._holding():
             force = np.array([float(v[n]) for n in self._p_start])
+            rate = np.zeros(self.n)
         for j in range(self.n):
             v[f"contact[{j + 1}].force"] = float(force[j])
+            v[f"contact[{j + 1}].force_rate"] = float(rate[j])
             v[f"contact[{j + 1}].irregularity"] = float(z0[j])
             v[f"contact[{j + 1}].compression"] = float(delta[j])
         v["hertz_coefficient"] = float(self._contact.c_h)

@@ -25,10 +25,10 @@ def build_track_fmu(dest: Path, n_loads: int = DEFAULT_LOADS) -> Path:
 
 
 def output_dependencies(specs) -> dict[str, list[str]]:
-    """Direct feedthrough: the rail outputs at a load point follow its position input
+    """Direct feedthrough: the rail outputs at a load point (displacement, velocity, slope) follow its position input
     ``load[j].x`` at once (they are evaluated there); every other output changes only in doStep."""
     deps = no_feedthrough(specs)
     for name in deps:
-        if name.startswith("load[") and name.endswith((".displacement", ".velocity")):
+        if name.startswith("load[") and name.endswith((".displacement", ".velocity", ".slope")):
             deps[name] = [name.rsplit(".", 1)[0] + ".x"]
     return deps

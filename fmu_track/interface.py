@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from fmu_common.variables import VarSpec
-from fmu_track.model import LAYER_ASPHALT, TrackParameters
+from fmu_track.model import GRAVITY, LAYER_ASPHALT, TrackParameters
 
 DEFAULT_LOADS = 4
 LAYERS = ("rail", "sleeper", "ballast", "layer3")
@@ -66,37 +66,53 @@ def variable_specs(config: dict) -> list[VarSpec]:
         VarSpec("zone_end_fraction", "parameter", "Real", "1", "evaluation zone end as a fraction of l", 0.7, lower=0.0, upper=1.0),
         VarSpec("max_internal_step", "parameter", "Real", "s", "largest internal integration step; longer communication steps are split into equal substeps", 1.0e-4, positive=True),
         VarSpec("start_static", "parameter", "Boolean", "", "when true, exiting initialisation mode puts the track in static equilibrium under the load inputs set during initialisation", True),
+        VarSpec("gravity_reference", "parameter", "Integer", "", f"reference of the probe and envelope displacements and subgrade forces: 0 = from the static equilibrium under self-weight (train-induced), 1 = absolute, from the unloaded weightless state (seed eq. 7-8: sleepers, ballast blocks and lumped layer weigh M g, g = {GRAVITY:g} m/s2; rail and asphalt beam weightless); load[j].* and accelerations are always from the equilibrium", p.gravity_reference, lower=0, upper=1),
+        VarSpec("subballast_weight", "parameter", "Boolean", "", "with gravity_reference = 1: also add the asphalt beam's own weight m_sb g (which seed eq. 9 leaves out); no effect for the lumped layer", p.subballast_weight),
     ]
     n = n_loads(config)
     for j in range(1, n + 1):
         specs += [
             VarSpec(f"load[{j}].x", "input", "Real", "m", f"position of load point {j} along the track", 0.0),
             VarSpec(f"load[{j}].force", "input", "Real", "N", f"vertical force of load point {j} on the rail, downward positive (non-zero only inside [0, l])", 0.0),
+            VarSpec(f"load[{j}].speed", "input", "Real", "m/s", f"d(load[{j}].x)/dt: the load point moves at this speed within a communication step (0: held in place); also set by fmi2SetRealInputDerivatives(load[{j}].x, order 1)", 0.0, derivative_of=f"load[{j}].x"),
+            VarSpec(f"load[{j}].force_rate", "input", "Real", "N/s", f"d(load[{j}].force)/dt: the force varies linearly within a communication step (0: held constant); also set by fmi2SetRealInputDerivatives(load[{j}].force, order 1)", 0.0, derivative_of=f"load[{j}].force"),
         ]
     for j in range(1, n + 1):
         specs += [
             VarSpec(f"load[{j}].displacement", "output", "Real", "m", f"rail displacement at the current load[{j}].x, downward positive", 0.0),
             VarSpec(f"load[{j}].velocity", "output", "Real", "m/s", f"rail velocity at the current load[{j}].x, downward positive", 0.0),
+            VarSpec(f"load[{j}].slope", "output", "Real", "1", f"rail slope dz_r/dx at the current load[{j}].x (downward per metre along +x): a load moving at V sees the rail move at velocity + V slope", 0.0),
         ]
     for layer in LAYERS:
         specs += [
-            VarSpec(f"probe.{layer}.displacement", "output", "Real", "m", f"{_LAYER_TEXT[layer]} displacement at the probe sleeper, downward positive", 0.0),
+            VarSpec(f"probe.{layer}.displacement", "output", "Real", "m", f"{_LAYER_TEXT[layer]} displacement at the probe sleeper, downward positive (reference per gravity_reference)", 0.0),
             VarSpec(f"probe.{layer}.acceleration", "output", "Real", "m/s2", f"{_LAYER_TEXT[layer]} acceleration at the probe sleeper, downward positive", 0.0),
         ]
-    specs.append(VarSpec("probe.subgrade_force", "output", "Real", "N", "force on top of the subgrade at the probe sleeper, K_g W + C_g dW/dt", 0.0))
+    specs.append(VarSpec("probe.subgrade_force", "output", "Real", "N", "force on top of the subgrade at the probe sleeper, K_g W + C_g dW/dt (reference per gravity_reference)", 0.0))
     for layer in LAYERS:
         specs += [
-            VarSpec(f"envelope.{layer}.max_displacement", "output", "Real", "m", f"running maximum of the {layer} displacement (downward) over the evaluation zone since the start", 0.0),
+            VarSpec(f"envelope.{layer}.max_displacement", "output", "Real", "m", f"running maximum of the {layer} displacement (downward, reference per gravity_reference) over the evaluation zone since the start", 0.0),
             VarSpec(f"envelope.{layer}.max_acceleration", "output", "Real", "m/s2", f"running maximum of |{layer} acceleration| over the evaluation zone since the start", 0.0),
         ]
     specs += [
-        VarSpec("envelope.max_subgrade_force", "output", "Real", "N", "running maximum of the subgrade force K_g W + C_g dW/dt over the evaluation zone", 0.0),
+        VarSpec("envelope.max_subgrade_force", "output", "Real", "N", "running maximum of the subgrade force K_g W + C_g dW/dt (reference per gravity_reference) over the evaluation zone", 0.0),
         VarSpec("track_length", "output", "Real", "m", "track model length l = N d", p.length),
         VarSpec("probe.x", "output", "Real", "m", "position of the probe sleeper", 0.0),
         VarSpec("zone.x_start", "output", "Real", "m", "start of the evaluation zone", 0.0),
         VarSpec("zone.x_end", "output", "Real", "m", "end of the evaluation zone", 0.0),
         VarSpec("zone.n_sleepers", "output", "Integer", "", "number of sleepers in the evaluation zone", 0),
     ]
+    share = "at the evaluation-zone sleeper nearest the middle of the zone (uniform over the zone far from the track ends); constant after initialisation"
+    for layer in LAYERS:
+        specs.append(VarSpec(f"self_weight.{layer}.displacement", "output", "Real", "m", f"static {layer} displacement under the weight of the sleepers, ballast blocks and lumped layer (seed eq. 7-8), {share}", 0.0))
+    specs.append(VarSpec("self_weight.subgrade_force", "output", "Real", "N", f"static subgrade force K_g W under the weight of the sleepers, ballast blocks and lumped layer, {share}", 0.0))
+    for layer in LAYERS:
+        specs.append(VarSpec(f"beam_weight.{layer}.displacement", "output", "Real", "m", f"static {layer} displacement under the asphalt beam's own weight m_sb g alone (0 for the lumped layer), {share}", 0.0))
+    specs.append(VarSpec("beam_weight.subgrade_force", "output", "Real", "N", f"static subgrade force K_g W under the asphalt beam's own weight alone (0 for the lumped layer), {share}", 0.0))
+    qs = "the load inputs set during initialisation moved rigidly along the whole track (positions every d/20), from the self-weight equilibrium; constant after initialisation"
+    for layer in LAYERS:
+        specs.append(VarSpec(f"quasi_static.{layer}.max_displacement", "output", "Real", "m", f"max over the evaluation zone of the static (no inertia, no damping) {layer} displacement under {qs}", 0.0))
+    specs.append(VarSpec("quasi_static.max_subgrade_force", "output", "Real", "N", f"max over the evaluation zone of the static subgrade force K_g W under {qs}", 0.0))
     return specs
 
 

@@ -1,7 +1,9 @@
 """Four-level ballasted track: plain numpy/scipy physics (no FMI import).
 
 Degrees of freedom (all vertical, positive downward, measured from the static equilibrium
-under self-weight, SI units), in this order:
+under self-weight, SI units; the absolute displacements of the seed's eq. 7-8 are u + u_g
+with u_g = K^-1 f_g the static self-weight response, see TrackModel.gravity_fields), in this
+order:
 
 - ``q``  (K)   rail modal coordinates of the simply supported Euler-Bernoulli beam on [0, l],
                mass-normalised modes Y_k(x) = sqrt(2/(m_r l)) sin(k pi x / l)  [m kg^0.5];
@@ -38,6 +40,15 @@ LAYER_ASPHALT = 1
 LAYER_LUMPED = 2
 LAYER_NAMES = {LAYER_ASPHALT: "asphalt sub-ballast beam", LAYER_LUMPED: "lumped layer"}
 
+#: gravitational acceleration [m/s^2] of the track's self-weight (the g of the seed's eq. 7-8):
+#: the same value as the vehicle FMUs' default ``gravity`` parameter (docs/parameters.md)
+GRAVITY = 9.81
+GRAVITY_EQUILIBRIUM = 0  # outputs measured from the static equilibrium under self-weight
+GRAVITY_ABSOLUTE = 1     # outputs measured from the unloaded, weightless state (eq. 7-8)
+GRAVITY_REFERENCES = {GRAVITY_EQUILIBRIUM: "equilibrium", GRAVITY_ABSOLUTE: "absolute"}
+#: the four levels of the zone outputs, in the order of TrackModel.layer_values
+LAYER_KEYS = ("rail", "sleeper", "ballast", "layer3")
+
 
 @dataclass(frozen=True)
 class TrackParameters:
@@ -70,6 +81,10 @@ class TrackParameters:
     C_oc: float = 21.83e3            # ballast-to-lumped-layer damping [N s/m]
     K_g: float = 78.40e6             # subgrade stiffness per sleeper [N/m]
     C_g: float = 80.00e3             # subgrade damping per sleeper [N s/m]
+    # output reference (no effect on the dynamics): 0 = from the self-weight equilibrium,
+    # 1 = absolute (sleepers, ballast blocks, lumped layer weigh M g as in eq. 7-8)
+    gravity_reference: int = GRAVITY_EQUILIBRIUM
+    subballast_weight: bool = False  # absolute reading: add the asphalt beam's weight m_sb g
 
     @property
     def length(self) -> float:
@@ -83,6 +98,11 @@ class TrackParameters:
             v = getattr(self, name)
             if int(v) != v or v < lo:
                 raise ValueError(f"{name} = {v!r} is outside the accepted range [{lo}, inf) (integer)")
+        if self.gravity_reference not in GRAVITY_REFERENCES or isinstance(self.gravity_reference, bool):
+            raise ValueError(f"gravity_reference = {self.gravity_reference!r} is outside the accepted range "
+                             f"[0, 1] (integer: {GRAVITY_REFERENCES})")
+        if self.subballast_weight not in (True, False):
+            raise ValueError(f"subballast_weight = {self.subballast_weight!r} must be a boolean")
         if self.layer not in LAYER_NAMES:
             raise ValueError(f"layer = {self.layer!r} is not one of {sorted(LAYER_NAMES)} ({LAYER_NAMES})")
         positive = ["d", "EI_r", "m_r", "M_s", "K_p", "M_b", "K_b", "K_g"]
@@ -200,6 +220,7 @@ class TrackModel:
         self._cond_cache: dict[float, "_Condensed"] = {}
         self._zone_cache: dict = {}
         self._static_lu = None
+        self._gravity_fields: dict | None = None
 
     # ------------------------------------------------------------------ matrices
     def stiffness_matrix(self) -> np.ndarray:
@@ -250,11 +271,12 @@ class TrackModel:
         return TrackState(z.copy(), z.copy(), z.copy())
 
     def static_state(self, f: np.ndarray) -> TrackState:
-        """Static equilibrium K u = f, zero velocity and acceleration."""
+        """Static equilibrium K u = f, zero velocity and acceleration (f may be (n, m): m
+        right-hand sides, u then (n, m))."""
         if self._static_lu is None:
             self._static_lu = sla.lu_factor(self.stiffness_matrix())
         u = sla.lu_solve(self._static_lu, f)
-        z = np.zeros(self.n)
+        z = np.zeros_like(u)
         return TrackState(u, z.copy(), z.copy())
 
     def acceleration(self, u: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -372,6 +394,12 @@ class TrackModel:
         """Rail mode shapes at positions x [m], shape (len(x), K)."""
         return sine_modes(np.atleast_1d(np.asarray(x, float)), self.K, self.p.m_r, self.l)
 
+    def rail_mode_slopes_at(self, x: np.ndarray) -> np.ndarray:
+        """dY_k/dx at positions x [m], shape (len(x), K) [kg^-0.5 m^-1]."""
+        k = np.arange(1, self.K + 1) * (math.pi / self.l)
+        x = np.atleast_1d(np.asarray(x, float))
+        return math.sqrt(2.0 / (self.p.m_r * self.l)) * k * np.cos(np.outer(x, k))
+
     def rail_at(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Rail displacement (or velocity, ...) at positions x [m] from the DOF vector w."""
         return self.rail_modes_at(x) @ w[self.sl_r]
@@ -380,6 +408,147 @@ class TrackModel:
         """Mechanical energy 1/2 v'Mv + 1/2 u'Ku [J]."""
         ku = self.apply_K(s.u)
         return 0.5 * float(s.v @ (self.mass * s.v)) + 0.5 * float(s.u @ ku)
+
+    # ------------------------------------------------------------------ self-weight
+    def self_weight_load(self) -> np.ndarray:
+        """Generalised self-weight force [N]: M_s g on every sleeper and M_b g on every ballast
+        block (the right-hand sides of the seed's eq. 7-8) and M_oc g on every lumped layer
+        mass; zero on the rail (eq. 1: weightless rail) and on the asphalt beam (eq. 9)."""
+        p = self.p
+        f = np.zeros(self.n)
+        f[self.sl_s] = p.M_s * GRAVITY
+        f[self.sl_b] = p.M_b * GRAVITY
+        if not self.asphalt:
+            f[self.sl_3] = p.M_oc * GRAVITY
+        return f
+
+    def beam_weight_load(self) -> np.ndarray:
+        """Generalised force of the asphalt beam's own weight [N] (zero for the lumped layer):
+        int_0^l m_sb g Y~_k(x) dx = m_sb g sqrt(2/(m_sb l)) l (1 - (-1)^k) / (k pi)."""
+        f = np.zeros(self.n)
+        if self.asphalt:
+            p = self.p
+            k = np.arange(1, self.n3 + 1)
+            odd = (k % 2 == 1).astype(float)
+            f[self.sl_3] = p.m_sb * GRAVITY * math.sqrt(2.0 / (p.m_sb * self.l)) * self.l * 2.0 * odd / (k * math.pi)
+        return f
+
+    def static_field(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Layer displacements (4, N) [m] (rail at the sleepers, sleeper, ballast, layer 3) and
+        subgrade force K_g W (N,) [N] of a static displacement vector u."""
+        disp = self.layer_values(u)
+        return disp, self.p.K_g * disp[3]
+
+    def gravity_fields(self) -> dict:
+        """Static responses u = K^-1 f to the self-weight (``"self_weight"``: sleepers, ballast
+        blocks, lumped layer) and to the asphalt beam's weight (``"beam_weight"``), each as
+        ``(disp (4, N), ground (N,))`` from :meth:`static_field` (cached)."""
+        g = self._gravity_fields
+        if g is None:
+            u = self.static_state(np.column_stack([self.self_weight_load(), self.beam_weight_load()])).u
+            g = self._gravity_fields = {"self_weight": self.static_field(u[:, 0]),
+                                        "beam_weight": self.static_field(u[:, 1])}
+        return g
+
+    def reference_offset(self, gravity_reference: int | None = None, subballast_weight: bool | None = None):
+        """Static field (disp (4, N), ground (N,)) to add to the equilibrium-referenced outputs
+        for the chosen reference (defaults: the parameters'), or None for the equilibrium."""
+        ref = self.p.gravity_reference if gravity_reference is None else gravity_reference
+        beam = self.p.subballast_weight if subballast_weight is None else subballast_weight
+        if ref == GRAVITY_EQUILIBRIUM:
+            return None
+        g = self.gravity_fields()
+        disp, ground = (a.copy() for a in g["self_weight"])
+        if beam and self.asphalt:
+            disp += g["beam_weight"][0]
+            ground += g["beam_weight"][1]
+        return disp, ground
+
+    def zone_middle(self, zone) -> int:
+        """The sleeper of ``zone`` (indices) nearest the middle of the zone."""
+        zone = np.asarray(zone, dtype=int).ravel()
+        xz = self.x_sleepers[zone]
+        return int(zone[np.argmin(np.abs(xz - 0.5 * (xz[0] + xz[-1])))])
+
+    def gravity_outputs(self, x, P, zone) -> dict:
+        """The track FMU's constant gravity outputs, by FMU variable name: ``self_weight.<L>.
+        displacement``, ``self_weight.subgrade_force``, ``beam_weight.*`` (same, for the
+        asphalt beam's weight alone) at :meth:`zone_middle`, and ``quasi_static.<L>.
+        max_displacement``, ``quasi_static.max_subgrade_force`` of the loads (x_j, P_j)
+        (:meth:`quasi_static_envelope`); L in rail, sleeper, ballast, layer3 [m, N]."""
+        mid = self.zone_middle(zone)
+        out = {}
+        for prefix, (disp, ground) in self.gravity_fields().items():
+            for k, layer in enumerate(LAYER_KEYS):
+                out[f"{prefix}.{layer}.displacement"] = float(disp[k, mid])
+            out[f"{prefix}.subgrade_force"] = float(ground[mid])
+        qd, qg = self.quasi_static_envelope(x, P, zone)
+        for k, layer in enumerate(LAYER_KEYS):
+            out[f"quasi_static.{layer}.max_displacement"] = float(qd[k])
+        out["quasi_static.max_subgrade_force"] = qg
+        return out
+
+    def quasi_static_envelope(self, x, P, zone, resolution: float | None = None) -> tuple[np.ndarray, float]:
+        """Quasi-static envelope of the load group (x_j, P_j) moved rigidly along the track.
+
+        Max over the zone sleepers and over the shifts s of the static (no inertia, no damping)
+        response to the loads P_j at x_j + s, from the self-weight equilibrium: per layer (rail
+        at the sleeper, sleeper, ballast, layer 3) displacement (4,) [m] and subgrade force
+        K_g W [N]. Loads off the track [0, l] carry nothing. The shifts are every multiple of
+        ``resolution`` (default d/20) for which a load is on the track, s = 0 included.
+
+        Influence lines (Maxwell-Betti): the zone quantity q = c' u with K u = f has
+        q(s) = sum_j P_j Y(x_j + s) . w_q[rail modes] with K w_q = c (K symmetric), so one
+        static solve per zone quantity (4 per zone sleeper) and one product per shift.
+        """
+        x = np.asarray(x, float).ravel()
+        P = np.asarray(P, float).ravel()
+        on = P != 0.0
+        zone = np.asarray(zone, dtype=int).ravel()
+        if not np.any(on) or zone.size == 0:
+            return np.zeros(4), 0.0
+        x, P = x[on], P[on]
+        dx = self.p.d / 20.0 if resolution is None else float(resolution)
+        if not (math.isfinite(dx) and dx > 0):
+            raise ValueError(f"resolution = {resolution!r} m must be finite and > 0")
+        s = dx * np.arange(math.ceil((-x.max()) / dx - 1e-9), math.floor((self.l - x.min()) / dx + 1e-9) + 1)
+        # unit "gradients" c of the zone quantities: rail at the sleeper, sleeper, ballast, layer 3
+        nz = zone.size
+        c = np.zeros((self.n, 4 * nz))
+        cols = np.arange(nz)
+        c[self.sl_r, 0 * nz:1 * nz] = self.phi[zone].T
+        c[self.sl_s.start + zone, 1 * nz + cols] = 1.0
+        c[self.sl_b.start + zone, 2 * nz + cols] = 1.0
+        if self.asphalt:
+            c[self.sl_3, 3 * nz:4 * nz] = self.psi[zone].T
+        else:
+            c[self.sl_3.start + zone, 3 * nz + cols] = 1.0
+        w_r = self.static_state(c).u[self.sl_r]                    # K x 4 nz
+        # generalised rail load of the group at the shifts s_m = m dx, by chunks of shifts:
+        # F[m] = sum_j P_j Y(x_j + s_m), Y_k(x_j + s_m) = norm Im(exp(i th_k x_j) exp(i th_k s_m))
+        # with th_k = k pi / l; exp(i th_k s_m) = exp(i th_k s_m0) exp(i th_k (m - m0) dx)
+        th = np.arange(1, self.K + 1) * (math.pi / self.l)
+        norm = math.sqrt(2.0 / (self.p.m_r * self.l))
+        a = P[:, None] * np.exp(1j * np.outer(x, th))                # n_loads x K
+        a_all = a.sum(axis=0)
+        chunk = 256
+        base = np.exp(1j * np.outer(dx * np.arange(chunk), th))     # chunk x K
+        best = np.full(4 * nz, -np.inf)
+        for c0 in range(0, s.size, chunk):
+            sc = s[c0:c0 + chunk]
+            e = np.exp(1j * sc[0] * th) * base[:sc.size]
+            pos = x[None, :] + sc[:, None]                            # shifts x loads
+            on_track = (pos >= 0.0) & (pos <= self.l)
+            full = on_track.all(axis=1)
+            F = np.empty((sc.size, self.K))
+            F[full] = (e[full] * a_all).imag
+            part = np.flatnonzero(~full)
+            if part.size:
+                F[part] = (e[part] * (on_track[part].astype(float) @ a)).imag
+            F *= norm
+            np.maximum(best, (F @ w_r).max(axis=0), out=best)
+        resp = best.reshape(4, nz).max(axis=1)
+        return resp, float(self.p.K_g * resp[3])
 
 
 class _Condensed:
@@ -472,8 +641,15 @@ class Envelope:
     max_acc: np.ndarray = field(default_factory=lambda: np.zeros(4))
     max_ground: float = -np.inf
 
-    def update(self, model: TrackModel, s: TrackState, zone: np.ndarray) -> None:
-        self.update_from(*model.zone_values(s, zone))
+    def update(self, model: TrackModel, s: TrackState, zone: np.ndarray, offset=None) -> None:
+        """Update with the state s over the sleepers ``zone``; ``offset`` = (disp (4, N),
+        ground (N,)) is a static field added per sleeper before the max (e.g.
+        TrackModel.reference_offset: the absolute reading), accelerations unchanged."""
+        disp, acc, ground = model.zone_values(s, zone)
+        if offset is not None:
+            disp = disp + offset[0][:, zone]
+            ground = ground + offset[1][zone]
+        self.update_from(disp, acc, ground)
 
     def update_from(self, disp: np.ndarray, acc: np.ndarray, ground: np.ndarray) -> None:
         """Update with zone values (4, nz), (4, nz), (nz,) as returned by TrackModel.zone_values."""

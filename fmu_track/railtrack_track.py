@@ -30,49 +30,78 @@ class RailtrackTrack(SafeSlave):
         self._dirty = True
         self._Y, self._Y_key = None, None
         self.f = None  # generalised load applied over the last step [N]
+        self._offset = None  # static field added to the zone/probe values (gravity_reference = 1)
         self._x_names = [f"load[{j}].x" for j in range(1, self.n_loads + 1)]
         self._P_names = [f"load[{j}].force" for j in range(1, self.n_loads + 1)]
+        self._V_names = [f"load[{j}].speed" for j in range(1, self.n_loads + 1)]
+        self._R_names = [f"load[{j}].force_rate" for j in range(1, self.n_loads + 1)]
+        self._index = {n: j for names in (self._x_names, self._P_names) for j, n in enumerate(names)}
+        # FMU time at which each load[j].x / load[j].force was last set: the inputs move on
+        # from there at load[j].speed / load[j].force_rate (first-order input interpolation)
+        self._t_x = np.zeros(self.n_loads)
+        self._t_P = np.zeros(self.n_loads)
 
     # ------------------------------------------------------------------ helpers
     def _parameters(self) -> TrackParameters:
         v = self.values
         kw = {name: float(v[name]) for name in PHYSICAL}
         kw.update(n_sleepers=int(v["n_sleepers"]), n_modes_rail=int(v["n_modes_rail"]),
-                  n_modes_subballast=int(v["n_modes_subballast"]), layer=int(v["layer"]))
+                  n_modes_subballast=int(v["n_modes_subballast"]), layer=int(v["layer"]),
+                  gravity_reference=int(v["gravity_reference"]), subballast_weight=bool(v["subballast_weight"]))
         return TrackParameters(**kw)
 
-    def _loads(self):
-        x = np.array([self.values[n] for n in self._x_names])
-        P = np.array([self.values[n] for n in self._P_names])
+    def _loads(self, t):
+        """Load positions x [m] and forces P [N] at time t, and their rates V [m/s], R [N/s]:
+        x(t) = x_set + V (t - t_set), P(t) = P_set + R (t - t_set) (t_set: when each was set)."""
+        v = self.values
+        V = np.array([v[n] for n in self._V_names])
+        R = np.array([v[n] for n in self._R_names])
+        x = np.array([v[n] for n in self._x_names]) + V * (t - self._t_x)
+        P = np.array([v[n] for n in self._P_names]) + R * (t - self._t_P)
         self.model.check_loads(x, P, names=list(zip(self._x_names, self._P_names)))
-        return x, P
+        return x, P, V, R
 
     def _set_value(self, name, value):
         super()._set_value(name, value)
         if name.startswith("load["):
             self._dirty = True
+            j = self._index.get(name)
+            if j is not None:
+                (self._t_x if name.endswith(".x") else self._t_P)[j] = self.time
 
     def _update_load_outputs(self):
         if self.model is None:
             return
         x = np.array([self.values[n] for n in self._x_names])
+        x = x + np.array([self.values[n] for n in self._V_names]) * (self.time - self._t_x)
         m = self.model
         # outputs at positions outside the track are those of the rail's simple supports (0)
         xc = np.clip(x, 0.0, m.l)
         key = xc.tobytes()
         if key != self._Y_key:  # the master sets the same positions once per step
-            self._Y, self._Y_key = m.rail_modes_at(xc), key
-        Y = self._Y
-        zr, vr = Y @ self.state.u[m.sl_r], Y @ self.state.v[m.sl_r]
-        for j in range(self.n_loads):
-            self.values[f"load[{j + 1}].displacement"] = float(zr[j])
+            self._Y, self._Y_key = np.vstack([m.rail_modes_at(xc), m.rail_mode_slopes_at(xc)]), key
+        n = self.n_loads
+        YY = self._Y
+        zr_s = YY @ self.state.u[m.sl_r]
+        vr = YY[:n] @ self.state.v[m.sl_r]
+        for j in range(n):
+            self.values[f"load[{j + 1}].displacement"] = float(zr_s[j])
             self.values[f"load[{j + 1}].velocity"] = float(vr[j])
+            self.values[f"load[{j + 1}].slope"] = float(zr_s[n + j])
         self._dirty = False
 
     def _zone_and_probe(self, s):
         """Zone values (for the envelope) and the probe column, in one pass."""
         disp, acc, ground = self.model.zone_values(s, self.zone_probe)
+        if self._offset is not None:  # gravity_reference = 1: static self-weight field per sleeper
+            disp = disp + self._offset[0]
+            ground = ground + self._offset[1]
         return (disp[:, :-1], acc[:, :-1], ground[:-1]), (disp[:, -1], acc[:, -1], ground[-1])
+
+    def _publish_gravity(self, x, P):
+        """Constant outputs: self-weight and beam-weight shares at the zone sleeper nearest the
+        middle of the zone, and the quasi-static envelope of the initial loads."""
+        self.values.update(self.model.gravity_outputs(x, P, self.zone))
 
     def _publish(self, probe_values):
         disp, acc, ground = probe_values
@@ -112,7 +141,7 @@ class RailtrackTrack(SafeSlave):
         self.model = m
         self.zone = zone
         self.probe = int(np.argmin(np.abs(xs - v["probe_fraction"] * m.l)))
-        x, P = self._loads()
+        x, P, _, _ = self._loads(self.time)
         f = m.load_vector(x, P)
         if v["start_static"]:
             self.state = m.static_state(f)
@@ -121,6 +150,9 @@ class RailtrackTrack(SafeSlave):
             self.state.a = m.acceleration(self.state.u, self.state.v, f)
         self.f = f
         self.zone_probe = np.r_[zone, self.probe]
+        off = m.reference_offset()
+        self._offset = None if off is None else (off[0][:, self.zone_probe], off[1][self.zone_probe])
+        self._publish_gravity(x, P)
         self.env = Envelope()
         zvals, pvals = self._zone_and_probe(self.state)
         self.env.update_from(*zvals)
@@ -133,16 +165,20 @@ class RailtrackTrack(SafeSlave):
 
     def on_step(self, t, h):
         m = self.model
-        x, P = self._loads()
+        x, P, V, R = self._loads(t)
+        self._loads(t + h)  # the loads must also be valid (on the track) at the end of the step
         f = m.load_vector(x, P)
+        moving = bool(np.any(V != 0.0) or np.any(R != 0.0))
         nsub = max(1, math.ceil(h / self.values["max_internal_step"] * (1 - 1e-12)))
         dt = h / nsub
-        # inputs are held over the step (zero-order hold): restart from the acceleration
-        # consistent with the new force (same u, v: only the force term changes), so a
-        # piecewise-constant load is integrated to second order
+        # restart from the acceleration consistent with the force at the start of the step
+        # (same u, v: only the force term changes), so that a load that jumps at a
+        # communication point (zero-order hold) is still integrated to second order
         s = TrackState(self.state.u, self.state.v, self.state.a + (f - self.f) / m.mass)
         env = self.env.copy()
-        for _ in range(nsub):
+        for i in range(1, nsub + 1):
+            if moving:  # first-order hold: the load vector at the end of each internal step
+                f = m.load_vector(x + V * (i * dt), P + R * (i * dt))
             s = m.step(s, dt, f)
             zvals, pvals = self._zone_and_probe(s)
             env.update_from(*zvals)
@@ -155,7 +191,8 @@ class RailtrackTrack(SafeSlave):
     def model_state(self):
         if self.state is None:
             return None
-        return {"state": self.state.copy(), "env": self.env.copy(), "f": self.f.copy()}
+        return {"state": self.state.copy(), "env": self.env.copy(), "f": self.f.copy(),
+                "t_x": self._t_x.copy(), "t_P": self._t_P.copy()}
 
     def restore_model_state(self, obj):
         if obj is None:
@@ -164,4 +201,6 @@ class RailtrackTrack(SafeSlave):
             self.state = obj["state"].copy()
             self.env = obj["env"].copy()
             self.f = obj["f"].copy()
+            self._t_x = np.array(obj.get("t_x", self._t_x), dtype=float)
+            self._t_P = np.array(obj.get("t_P", self._t_P), dtype=float)
         self._dirty = True

@@ -32,9 +32,9 @@ RAIL_SHARE = 0.5
 
 @dataclass(frozen=True)
 class Aln668Parameters:
-    """Full-vehicle (both rails) parameters; defaults: reference-data.md section 2.
+    """Full-vehicle (both rails) parameters; defaults and sources: docs/parameters.md.
 
-    Published: bogie_pivot_distance, bogie_wheelbase, wheel_diameter, empty mass 37 t.
+    Published (Italian Wikipedia, after Garzaro & Nascimbene): bogie_pivot_distance, bogie_wheelbase, wheel_diameter, empty mass 37 t.
     Assumption: the split of the mass, the inertias and the suspension.
     """
 

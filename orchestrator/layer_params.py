@@ -5,7 +5,7 @@ modal damping ratio ``xi_sb`` [-]) tied to every ballast block by a spring-dampe
 (``K_sb`` [N/m], ``C_sb`` [N s/m]). Formulas and the source or **assumption** behind every
 default are in ``docs/materials.md``.
 
-Load-spreading pyramid (reference-data section 5, as used by Sun & Dhanasekar and Zhai):
+Load-spreading pyramid (as used by Sun & Dhanasekar 2002 and Zhai et al. 2004):
 a footprint l x b [m] at the top of a layer spreads at angle alpha through depth h, so the
 loaded area at depth z is A(z) = (l + 2 z tan(alpha)) (b + 2 z tan(alpha)). Then
 
@@ -60,7 +60,7 @@ class TrackGeometry:
     sleeper_width b: sleeper base width, 0.30 m (**assumption**, typical of European/RFI
         monoblock concrete sleepers of 2.30-2.60 m length; not from the seed).
     ballast_depth h_b: ballast under the sleeper, 0.35 m (**assumption**, typical Italian main line).
-    spread_angle alpha: 35 deg [reference-data section 5, "35 deg is common"], same in ballast
+    spread_angle alpha: 35 deg (**assumption**, a commonly used spreading angle), same in ballast
         and sub-ballast (**assumption**).
     subballast_thickness h: 0.12 m [seed, sections 1 and 5].
     beam_width b_eff: width of the sub-ballast beam under one rail; None (default) means the

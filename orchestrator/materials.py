@@ -311,7 +311,7 @@ class AsphaltMaterial:
 # --------------------------------------------------------------------------- presets
 # ASSUMPTIONS: the seed's Figure 4 gives no numbers. The curve, shift and damping
 # parameters below were chosen so that HMA-RFI sits inside the textbook ranges for a
-# dense HMA (reference-data section 6) and DAR1.5 is softer and more damped, as the
+# dense HMA (the ranges are themselves an assumption) and DAR1.5 is softer and more damped, as the
 # seed and the literature describe dry-process rubberised mixes. Volumetrics: seed Table 1.
 
 HMA_RFI = AsphaltMaterial(

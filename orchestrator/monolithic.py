@@ -54,6 +54,7 @@ from fmu_track.model import Envelope, TrackModel, TrackParameters, TrackState
 from fmu_vehicle.linear import LinearVehicle
 from orchestrator.contact import ContactMonitor, HertzContact
 from orchestrator.irregularity import Profile
+from orchestrator.results import gravity_summary
 
 __all__ = [
     "MonolithicProblem",
@@ -316,10 +317,12 @@ class _Recorder:
         p = probe
         trk = self.trk
         self._probe_rows = sp.vstack([trk.map_rail[p], trk.map_sleeper[p], trk.map_ballast[p], trk.map_layer3[p]]).tocsr()
+        # gravity_reference = 1: the static self-weight field added per sleeper (as the FMU)
+        self.offset = trk.reference_offset()
 
     def every_step(self, u, v, a, P, dt: float | None) -> None:
         """Envelope and force extremes at every step; contact monitor for steps of length dt."""
-        self.envelope.update(self.trk, TrackState(u, v, a), self.zone)
+        self.envelope.update(self.trk, TrackState(u, v, a), self.zone, self.offset)
         np.maximum(self.p_max, P, out=self.p_max)
         np.minimum(self.p_min, P, out=self.p_min)
         if dt is not None:
@@ -330,6 +333,9 @@ class _Recorder:
         disp = self._probe_rows @ u
         acc = self._probe_rows @ a
         ground = trk.p.K_g * (trk.map_layer3[self.probe] @ u)[0] + trk.p.C_g * (trk.map_layer3[self.probe] @ v)[0]
+        if self.offset is not None:
+            disp = disp + self.offset[0][:, self.probe]
+            ground = ground + self.offset[1][self.probe]
         delta = z_w - z_r - z_0
         energy = _energy(self.problem, u, v, q, qd, delta)
         row = np.concatenate([[t], P, z_w, z_r, z_0, x, disp, acc, [ground], q, qdd, [energy]])
@@ -357,7 +363,9 @@ class MonolithicResult:
     (= envelope.max_ground). envelope: fmu_track Envelope over the zone. contact_events,
     contact_time_lost [s], contact_longest_loss [s]: ContactMonitor per wheel. probe, zone:
     sleeper indices. final: state at the last step. stats: solver statistics (steps, Newton
-    iterations, wall time [s], ...).
+    iterations, wall time [s], ...). gravity: the track's gravity parameters and its
+    self-weight, beam-weight and quasi-static outputs by FMU variable name (the envelope and
+    the probe follow the track parameters' gravity_reference, as the track FMU does).
     """
 
     method: str
@@ -377,6 +385,11 @@ class MonolithicResult:
     final: MonolithicState
     t_final: float
     stats: dict = field(default_factory=dict)
+    gravity: dict = field(default_factory=dict)
+
+    @property
+    def gravity_reference(self) -> int:
+        return int(self.gravity.get("gravity_reference", 0))
 
     def _wheels(self, quantity: str) -> np.ndarray:
         n_w = self.P_static.size
@@ -423,6 +436,9 @@ class MonolithicResult:
             "loss_of_contact_time": self.contact_time_lost.tolist(),
             "longest_loss_of_contact": self.contact_longest_loss.tolist(),
         }
+        env_named = {f"envelope.{k}.max_displacement": float(env.max_disp[i]) for i, k in enumerate(LAYERS)}
+        env_named["envelope.max_subgrade_force"] = self.max_subgrade_force
+        out.update(gravity_summary(dict(self.gravity, **env_named)))
         out.update({k: v for k, v in self.stats.items() if isinstance(v, (int, float, str))})
         return out
 
@@ -435,8 +451,18 @@ def _result(method, rec: _Recorder, p_s, probe, zone, final, t_final, stats) -> 
         max_subgrade_force=float(rec.envelope.max_ground), envelope=rec.envelope.copy(),
         contact_events=rec.monitor.events, contact_time_lost=rec.monitor.time_lost,
         contact_longest_loss=rec.monitor.longest_loss, probe=probe, zone=zone,
-        final=final, t_final=float(t_final), stats=stats,
+        final=final, t_final=float(t_final), stats=stats, gravity=_gravity(rec, p_s),
     )
+
+
+def _gravity(rec: _Recorder, p_s) -> dict:
+    """The track FMU's gravity parameters and constant outputs (by FMU variable name) for
+    this run: self-weight and beam-weight shares at the zone middle, quasi-static envelope of
+    the static wheel loads at their positions at t0 (the track FMU's static start)."""
+    trk, problem = rec.trk, rec.problem
+    out = {"gravity_reference": int(trk.p.gravity_reference), "subballast_weight": bool(trk.p.subballast_weight)}
+    out.update(trk.gravity_outputs(wheel_positions(problem, problem.t0), p_s, rec.zone))
+    return out
 
 
 def _step_count(t0: float, t_end: float, h: float) -> int:

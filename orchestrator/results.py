@@ -98,6 +98,63 @@ def summarise(series: np.ndarray, summary: dict) -> dict:
         out["max_displacement"] = {k: env[f"envelope.{k}.max_displacement"] for k in LAYERS}
         out["max_abs_acceleration"] = {k: env[f"envelope.{k}.max_acceleration"] for k in LAYERS}
         out["max_subgrade_force"] = env["envelope.max_subgrade_force"]
+        out.update(gravity_summary(env))
+    return out
+
+
+def _reading(disp: dict, ground: float) -> dict:
+    return {"max_displacement": dict(disp), "max_subgrade_force": float(ground)}
+
+
+def gravity_summary(env: dict) -> dict:
+    """The gravity keys of a summary from the track's envelope and share outputs ``env`` (by
+    FMU variable name, as CoupledFmus.envelopes returns them).
+
+    ``gravity_reference`` ("equilibrium" | "absolute") and ``subballast_weight``: the
+    reference of the FMU's envelopes (an FMU without these parameters: equilibrium, false);
+    ``self_weight``, ``beam_weight`` ({"displacement": {layer: m}, "subgrade_force": N}) and
+    ``quasi_static`` ({"max_displacement": {layer: m}, "max_subgrade_force": N}) when the FMU
+    has them; ``readings``: ``train_induced`` (from the self-weight equilibrium), ``absolute``
+    (seed eq. 7-9: sleepers, ballast blocks and lumped layer weigh, rail and asphalt beam
+    weightless) and ``absolute_with_beam`` (+ the beam's own weight), each {"max_displacement":
+    {layer: m}, "max_subgrade_force": N}, whatever reference the run used. The shares are
+    uniform over the zone far from the track ends, so each reading is the envelope shifted by
+    them; without the share outputs only ``train_induced`` (an equilibrium-referenced run).
+    """
+    ref = int(env.get("gravity_reference", 0))
+    beam = bool(env.get("subballast_weight", False))
+    out: dict = {"gravity_reference": "absolute" if ref == 1 else "equilibrium", "subballast_weight": beam}
+    disp = {k: float(env[f"envelope.{k}.max_displacement"]) for k in LAYERS}
+    ground = float(env["envelope.max_subgrade_force"])
+    shares = {}
+    for g in ("self_weight", "beam_weight"):
+        names = [f"{g}.{k}.displacement" for k in LAYERS] + [f"{g}.subgrade_force"]
+        if all(n in env for n in names):
+            shares[g] = {"displacement": {k: float(env[f"{g}.{k}.displacement"]) for k in LAYERS},
+                         "subgrade_force": float(env[f"{g}.subgrade_force"])}
+    out.update(shares)
+    names = [f"quasi_static.{k}.max_displacement" for k in LAYERS] + ["quasi_static.max_subgrade_force"]
+    if all(n in env for n in names):
+        out["quasi_static"] = _reading({k: float(env[f"quasi_static.{k}.max_displacement"]) for k in LAYERS},
+                                       env["quasi_static.max_subgrade_force"])
+    if "self_weight" not in shares or "beam_weight" not in shares:
+        if ref == 0:
+            out["readings"] = {"train_induced": _reading(disp, ground)}
+        return out
+    sw, bw = shares["self_weight"], shares["beam_weight"]
+    # the shift of the run's envelopes from the train-induced (equilibrium) reading
+    w_b = 1.0 if (ref == 1 and beam) else 0.0
+    w_s = 1.0 if ref == 1 else 0.0
+    ti_d = {k: disp[k] - w_s * sw["displacement"][k] - w_b * bw["displacement"][k] for k in LAYERS}
+    ti_g = ground - w_s * sw["subgrade_force"] - w_b * bw["subgrade_force"]
+    ab_d = {k: ti_d[k] + sw["displacement"][k] for k in LAYERS}
+    ab_g = ti_g + sw["subgrade_force"]
+    out["readings"] = {
+        "train_induced": _reading(ti_d, ti_g),
+        "absolute": _reading(ab_d, ab_g),
+        "absolute_with_beam": _reading({k: ab_d[k] + bw["displacement"][k] for k in LAYERS},
+                                       ab_g + bw["subgrade_force"]),
+    }
     return out
 
 

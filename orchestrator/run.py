@@ -117,6 +117,41 @@ def _with_internal_step(sc: Scenario, params: dict, h: float, fmu=None) -> dict:
     return dict(params, max_internal_step=h)
 
 
+def _typed_start(v):
+    """A modelDescription start value as a Python value of the variable's type (None if unset)."""
+    if v.start is None:
+        return None
+    if v.type == "Real":
+        return float(v.start)
+    if v.type in ("Integer", "Enumeration"):
+        return int(v.start)
+    if v.type == "Boolean":
+        return str(v.start).lower() in ("true", "1")
+    return v.start
+
+
+def effective_parameters(md, values: dict) -> dict:
+    """Every parameter of an FMU as the run used it: the values the run set (``values``)
+    over the modelDescription start values."""
+    out = {v.name: _typed_start(v) for v in md.modelVariables if v.causality == "parameter"}
+    out.update(values)
+    return out
+
+
+def effective_settings(sysf, sc: Scenario, scheme: str, h: float, track_set: dict, vehicle_set: dict) -> dict:
+    """What the run really used: scheme, communication step [s], speed [m/s], irregularity,
+    and every track and vehicle FMU parameter (set values merged over the FMUs' defaults;
+    e.g. the track's max_internal_step = h for smooth excitation), with the FMU GUIDs."""
+    out = {"scheme": scheme, "step": h, "speed": sc.speed, "output_interval": sc.output_interval,
+           "irregularity": {k: v for k, v in as_dict(sc)["irregularity"].items()}}
+    for key, slave, values in (("track", sysf.track, track_set), ("vehicle", sysf.vehicle, vehicle_set)):
+        if slave is None:
+            continue
+        out[key] = effective_parameters(slave.md, values)
+        out[f"{key}_guid"] = slave.guid
+    return out
+
+
 def ramped(sc: Scenario, base: Profile, x0: float) -> Profile:
     """The irregularity faded in ahead of the front wheel's start x0 (static start without
     slope under the wheels), unless irregularity.ramp = 0 or there is none."""
@@ -157,15 +192,21 @@ def _run(sc: Scenario, progress: bool) -> Result:
     base_profile = make_profile(sc, length)
     scheme = make_scheme(sc.scheme)
     h = sc.comm_step
-    sysf = CoupledFmus(Path(sc.track_fmu), Path(sc.vehicle_fmu), contact, base_profile, h)
+    sysf = CoupledFmus(Path(sc.track_fmu), Path(sc.vehicle_fmu), contact, base_profile, h,
+                       interpolate_inputs=sc.interpolate_inputs)
     wall0 = time.perf_counter()
     recorder = None
+    vehicle_set, track_set = dict(sc.vehicle_parameters), dict(sc.track_parameters)
     status, reason = "completed", ""
     try:
-        offsets = sysf.enter_initialization(_with_internal_step(sc, sc.vehicle_parameters, h, sysf.vehicle))
+        vehicle_set = _with_internal_step(sc, sc.vehicle_parameters, h, sysf.vehicle)
+        offsets = sysf.enter_initialization(vehicle_set)
         plan = plan_pass(sc, offsets, length, zone)
+        vehicle_set = dict(vehicle_set, x0=plan.x0, speed=sc.speed)
         sysf.profile = ramped(sc, base_profile, plan.x0)
-        itf = sysf.initialize(_with_internal_step(sc, sc.track_parameters, h), plan.x0, sc.speed)
+        track_set = _with_internal_step(sc, sc.track_parameters, h)
+        itf = sysf.initialize(track_set, plan.x0, sc.speed)
+        track_set = dict(track_set, start_static=True)
         P = sysf.forces(itf)
         every = max(1, int(round(sc.output_interval / h)))
         recorder = Recorder(sysf.n, plan.n_steps // every + 1, every)
@@ -206,6 +247,7 @@ def _run(sc: Scenario, progress: bool) -> Result:
     summary = {
         "status": status, "reason": reason,
         "scenario": as_dict(sc), "scheme": scheme.name, "step": h,
+        "continuous_loads": {"track": sysf.track_ramps, "vehicle": sysf.vehicle_ramps},
         "simulated_time": sysf.time, "wall_time": wall,
         "static_forces": sysf.static_forces.tolist(),
         "loss_of_contact_events": (monitor.events.tolist() if recorder is not None else []),
@@ -214,6 +256,7 @@ def _run(sc: Scenario, progress: bool) -> Result:
         "fmus": {"track": {"path": sc.track_fmu, "guid": sysf.track.guid},
                  "vehicle": {"path": sc.vehicle_fmu, "guid": sysf.vehicle.guid}},
         "versions": versions(), "envelopes": envelopes,
+        "effective": effective_settings(sysf, sc, scheme.name, h, track_set, vehicle_set),
     }
     if recorder is not None:
         summary["peak_contact_force_per_wheel"] = P_max.tolist()

@@ -6,9 +6,17 @@
   wiring of the orchestrator's exchange, per wheel j::
 
       vehicle.wheel[j].displacement  -> contact.contact[j].wheel_displacement
+      vehicle.wheel[j].velocity      -> contact.contact[j].wheel_velocity
       vehicle.wheel[j].x             -> contact.contact[j].x, track.load[j].x
       track.load[j].displacement     -> contact.contact[j].rail_displacement
+      track.load[j].velocity         -> contact.contact[j].rail_velocity
+      track.load[j].slope            -> contact.contact[j].rail_slope
       contact.contact[j].force       -> track.load[j].force, vehicle.wheel[j].force
+      contact.contact[j].force_rate  -> track.load[j].force_rate, vehicle.wheel[j].force_rate
+
+  (the last line only with ``force_rates=True``, the default: the track and vehicle then ramp
+  each force over a step at the rate dP/dt of the communication point, a first-order hold;
+  without it they hold the force, as the orchestrator's ``jacobi``)
 
   and a DefaultExperiment (start 0, stop = the orchestrator's end time for the pass, fixed
   communication step in libcosim's ``osp:FixedStepAlgorithm`` annotation);
@@ -30,12 +38,16 @@ each case's parameter set:
 - vehicle: ``x0``, ``speed``, ``wheel[j].displacement_start`` = z_r0 + z_0 + (P_s/C_H)^(2/3),
   ``wheel[j].force`` start = P_s (static wheel loads);
 - track: ``start_static = true``, ``load[j].x`` = x_j(t0), ``load[j].force`` = P_s (start
-  values of the inputs, for hosts that do not propagate connections in initialisation mode);
+  values of the inputs, for hosts that do not propagate connections in initialisation mode),
+  ``load[j].speed`` = the vehicle speed for the wheels in use (0 for unused load points): the
+  track moves each load point continuously within a step, as the orchestrator does, from the
+  position set at the communication point;
 - contact: ``static_start = true`` with ``contact[j].force_start`` = P_s (so the contact
   outputs the static loads during initialisation, and keeps them until its inputs are first
   updated after t0: hosts that do propagate in initialisation mode see the track's
   initialisation-mode output 0 for the rail displacement and would otherwise send a wrong
-  load to the track's static solve), and input start values z_w0, z_r0, x_j.
+  load to the track's static solve), ``speed`` (for the irregularity's rate in
+  ``contact[j].force_rate``), and input start values z_w0, z_r0, x_j and zero velocities.
 
 Then every FMU starts in the same equilibrium as in ``orchestrator.run``: at t0 each contact
 force equals its static load and nothing accelerates.
@@ -43,10 +55,12 @@ force equals its static load and nothing accelerates.
 **External masters are plain Jacobi.** libcosim's fixed-step algorithm (and fmpy's
 ``simulate_ssp``) exchange every connection once per step from values read after the step.
 The contact FMU sits between the vehicle/track outputs and their force inputs, so the force
-held over [t_k, t_k+1] is computed from the state at t_k-1 (one step of delay) instead of t_k
-as in the orchestrator's ``jacobi``. :func:`run_fmpy_master` runs the same SSP with a Jacobi
-master that propagates the direct feedthrough (repeats the exchange until nothing changes), which
-reproduces ``orchestrator.run(scheme="jacobi")``.
+(and its rate) applied over [t_k, t_k+1] is computed from the state at t_k-1 (one step of
+delay) instead of t_k as in the orchestrator's ``jacobi``. :func:`run_fmpy_master` runs the
+same SSP with a Jacobi master that propagates the direct feedthrough (repeats the exchange
+until nothing changes): with ``force_rates=False`` (the rate wires left out) it reproduces
+``orchestrator.run(scheme="jacobi")``; with the rate wires it is a first-order-hold Jacobi
+master, P(t) = P_k + (dP/dt)_k (t - t_k) over [t_k, t_k+1] (docs/toolchains.md, "Accuracy").
 """
 from __future__ import annotations
 
@@ -57,7 +71,7 @@ import tempfile
 import time
 import xml.etree.ElementTree as ET
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -85,7 +99,8 @@ DEFAULT_SSP_STEP = 1e-5
 LOAD_FREQUENCY_HZ = 2.0
 _KINDS = {"none": 0, "fra": 1, "csv": 2}
 #: SI base-unit exponents of the connector units
-_UNITS = {"m": {"m": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "m/s": {"m": 1, "s": -1}}
+_UNITS = {"m": {"m": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "m/s": {"m": 1, "s": -1},
+          "N/s": {"kg": 1, "m": 1, "s": -3}}
 
 
 # ----------------------------------------------------------------------------------- cases
@@ -179,6 +194,7 @@ def component_parameters(sc: Scenario, start: StaticStart, n_loads: int) -> dict
         on = j <= n
         track[f"load[{j}].x"] = float(start.positions[j - 1]) if on else 0.0
         track[f"load[{j}].force"] = float(start.static_forces[j - 1]) if on else 0.0
+        track[f"load[{j}].speed"] = start.speed if on else 0.0  # the load moves with the wheel within a step
     vehicle: dict[str, object] = dict(sc.vehicle_parameters)
     vehicle.update(x0=start.x0, speed=start.speed)
     contact: dict[str, object] = {
@@ -189,7 +205,7 @@ def component_parameters(sc: Scenario, start: StaticStart, n_loads: int) -> dict
         "irregularity.lambda_max": float(ir.lambda_max), "irregularity.n_harmonics": int(ir.n_harmonics),
         "irregularity.ramp_start": start.x0,
         "irregularity.ramp": float(ir.ramp) if (ir.ramp > 0 and kind != 0) else 0.0,
-        "irregularity.x_min": 0.0, "irregularity.x_max": start.track_length,
+        "irregularity.x_min": 0.0, "irregularity.x_max": start.track_length, "speed": start.speed,
     }
     for j in range(1, n + 1):
         i = j - 1
@@ -199,6 +215,9 @@ def component_parameters(sc: Scenario, start: StaticStart, n_loads: int) -> dict
         contact[f"contact[{j}].wheel_displacement"] = float(start.wheel_displacement[i])
         contact[f"contact[{j}].rail_displacement"] = float(start.rail_displacement[i])
         contact[f"contact[{j}].x"] = float(start.positions[i])
+        contact[f"contact[{j}].wheel_velocity"] = 0.0  # static start: nothing moves vertically
+        contact[f"contact[{j}].rail_velocity"] = 0.0
+        contact[f"contact[{j}].rail_slope"] = 0.0  # force_rate is held at 0 during the static start
     return {"track": track, "vehicle": vehicle, "contact": contact}
 
 
@@ -213,24 +232,39 @@ def vehicle_wheel_count(vehicle_fmu: Path) -> int:
     return n
 
 
-def connections(n_wheels: int) -> list[tuple[str, str, str, str]]:
-    """(start element, start connector, end element, end connector) for every wire."""
+def connections(n_wheels: int, force_rates: bool = True) -> list[tuple[str, str, str, str]]:
+    """(start element, start connector, end element, end connector) for every wire;
+    ``force_rates``: with the contact[j].force_rate wires to the track and the vehicle."""
     out = []
     for j in range(1, n_wheels + 1):
         out += [
             ("vehicle", f"wheel[{j}].displacement", "contact", f"contact[{j}].wheel_displacement"),
+            ("vehicle", f"wheel[{j}].velocity", "contact", f"contact[{j}].wheel_velocity"),
             ("vehicle", f"wheel[{j}].x", "contact", f"contact[{j}].x"),
             ("vehicle", f"wheel[{j}].x", "track", f"load[{j}].x"),
             ("track", f"load[{j}].displacement", "contact", f"contact[{j}].rail_displacement"),
+            ("track", f"load[{j}].velocity", "contact", f"contact[{j}].rail_velocity"),
+            ("track", f"load[{j}].slope", "contact", f"contact[{j}].rail_slope"),
             ("contact", f"contact[{j}].force", "track", f"load[{j}].force"),
             ("contact", f"contact[{j}].force", "vehicle", f"wheel[{j}].force"),
         ]
+        if force_rates:
+            out += [
+                ("contact", f"contact[{j}].force_rate", "track", f"load[{j}].force_rate"),
+                ("contact", f"contact[{j}].force_rate", "vehicle", f"wheel[{j}].force_rate"),
+            ]
     return out
+
+
+def is_rate_wire(wire: tuple[str, str, str, str]) -> bool:
+    """True for a wire into a force-rate input (the first-order hold of the force)."""
+    return wire[3].endswith(".force_rate")
 
 
 def observed_outputs(n_wheels: int) -> dict[str, list[str]]:
     """Unconnected outputs declared as connectors (recorded by SSP hosts such as fmpy)."""
-    return {"contact": [f"contact[{j}].{q}" for j in range(1, n_wheels + 1) for q in ("irregularity", "compression")]}
+    return {"contact": [f"contact[{j}].{q}" for j in range(1, n_wheels + 1)
+                        for q in ("force_rate", "irregularity", "compression")]}
 
 
 # ----------------------------------------------------------------------------------- XML
@@ -334,7 +368,8 @@ def _case_dir(case: str) -> str:
 
 def export_ssp(out: Path = Path("build/railtrack.ssp"), scenario: Scenario | None = None,
                cases: Sequence[SspCase] | None = None, case: str | None = None,
-               step: float = DEFAULT_SSP_STEP, stop_time: float | None = None) -> Path:
+               step: float = DEFAULT_SSP_STEP, stop_time: float | None = None,
+               force_rates: bool = True) -> Path:
     """Write the SSP archive ``out`` and return its path.
 
     scenario: vehicle, speed, irregularity, contact, FMU paths (default ``Scenario()``: the
@@ -342,7 +377,9 @@ def export_ssp(out: Path = Path("build/railtrack.ssp"), scenario: Scenario | Non
     cases: track variants (default :func:`standard_cases`), each with its own static start;
     case: the one bound in the SSD (default :data:`DEFAULT_CASE`, or the only case);
     step [s]: communication step of the DefaultExperiment; stop_time [s]: default the
-    orchestrator's end time for the pass. ValueError for unknown cases or FMU variables.
+    orchestrator's end time for the pass; force_rates: wire contact[j].force_rate to the
+    track's and vehicle's force-rate inputs (first-order hold; False: the forces are held
+    over a step). ValueError for unknown cases or FMU variables.
     """
     sc = scenario if scenario is not None else Scenario(plots=False)
     cases = tuple(cases) if cases is not None else standard_cases()
@@ -380,7 +417,7 @@ def export_ssp(out: Path = Path("build/railtrack.ssp"), scenario: Scenario | Non
         chosen = starts[case]
         t_stop = float(stop_time) if stop_time is not None else chosen.end_time
         desc = next(c.description for c in cases if c.name == case)
-        ssd = system_structure_xml("railtrack", sources, variables, connections(n), observed_outputs(n), bound,
+        ssd = system_structure_xml("railtrack", sources, variables, connections(n, force_rates), observed_outputs(n), bound,
                                    0.0, t_stop, step, f"track + vehicle + contact; case {case}: {desc}")
         tmp_out = out.with_suffix(out.suffix + ".part")
         with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
@@ -435,13 +472,15 @@ def component_parameter_sets(ssp: Path) -> dict[str, dict[str, tuple[str, str]]]
 # ----------------------------------------------------------------------------------- runners
 @dataclass
 class ExternalRun:
-    """Contact forces [N] recorded by an external master: ``forces[k, j]`` at ``time[k]`` [s]."""
+    """Contact forces [N] recorded by an external master: ``forces[k, j]`` at ``time[k]`` [s];
+    ``final``: outputs read after the last step ("component.variable" -> value, SI)."""
 
     tool: str
     time: np.ndarray
     forces: np.ndarray
     wall_time: float
     note: str = ""
+    final: dict = field(default_factory=dict)
 
     @property
     def peak(self) -> float:
@@ -580,8 +619,14 @@ class _Component:
             shutil.rmtree(self.dir, ignore_errors=True)
 
 
+#: outputs :func:`run_fmpy_master` reads after the last step by default
+FINAL_OUTPUTS = ("track.envelope.max_subgrade_force", "track.envelope.rail.max_acceleration")
+
+
 def run_fmpy_master(ssp: Path, stop_time: float | None = None, step: float | None = None,
-                    feedthrough: bool = True) -> ExternalRun:
+                    feedthrough: bool = True, force_rates: bool = True,
+                    final: Sequence[str] = FINAL_OUTPUTS,
+                    overrides: Mapping[str, float] | None = None) -> ExternalRun:
     """Run ``ssp`` with a small fixed-step Jacobi master on fmpy's FMU2Slave.
 
     Reads the SSD with fmpy's SSP reader, applies the bound parameter sets before
@@ -590,7 +635,13 @@ def run_fmpy_master(ssp: Path, stop_time: float | None = None, step: float | Non
     each step the exchange is repeated until no value changes, so values pass through the
     direct-feedthrough contact FMU within the step (the orchestrator's ``jacobi``);
     ``feedthrough=False``: one exchange per step from values read after the step (libcosim's
-    algorithm). Records contact.contact[j].force at every communication point after t0.
+    algorithm). ``force_rates=False`` leaves out the SSD's wires into the force-rate inputs
+    (their start values, 0, stay: the forces are held over each step, as in the orchestrator's
+    ``jacobi``); with them the track and vehicle ramp each force at contact[j].force_rate
+    (first-order hold). Records contact.contact[j].force at every communication point after
+    t0, and the ``final`` outputs ("component.variable") after the last step. ``overrides``:
+    "component.variable" -> Real value replacing the bound parameter set's (e.g.
+    ``track.load[1].speed``).
     """
     from fmpy import extract
     from fmpy.ssp.ssd import read_ssd
@@ -600,6 +651,9 @@ def run_fmpy_master(ssp: Path, stop_time: float | None = None, step: float | Non
     h, n_steps = _steps(exp, stop_time, step)
     ssd = read_ssd(str(ssp))
     bound = component_parameter_sets(ssp)
+    for name, value in (overrides or {}).items():
+        comp, var = name.split(".", 1)
+        bound.setdefault(comp, {})[var] = ("Real", repr(float(value)))
     root = Path(extract(str(ssp)))
     comps: dict[str, _Component] = {}
     wall0 = time.perf_counter()
@@ -607,6 +661,8 @@ def run_fmpy_master(ssp: Path, stop_time: float | None = None, step: float | Non
         for c in ssd.system.elements:
             comps[c.name] = _Component(c.name, root / c.source, bound.get(c.name, {}), exp.start_time)
         wires = [(cn.startElement, cn.startConnector, cn.endElement, cn.endConnector) for cn in ssd.system.connections]
+        if not force_rates:
+            wires = [w for w in wires if not is_rate_wire(w)]
         src_vr = {a: [comps[a].vars[ca].valueReference for (s, ca, _, _) in wires if s == a] for a in comps}
         dst = {b: [(i, comps[b].vars[cb].valueReference) for i, (_, _, e, cb) in enumerate(wires) if e == b]
                for b in comps}
@@ -650,6 +706,10 @@ def run_fmpy_master(ssp: Path, stop_time: float | None = None, step: float | Non
             for c in comps.values():
                 c.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
             forces[k] = propagate()[pick]
+        last = {}
+        for name in final:
+            comp, var = name.split(".", 1)
+            last[name] = float(comps[comp].fmu.getReal([comps[comp].vars[var].valueReference])[0])
     finally:
         for c in comps.values():
             c.close()
@@ -657,4 +717,5 @@ def run_fmpy_master(ssp: Path, stop_time: float | None = None, step: float | Non
     wall = time.perf_counter() - wall0
     t = exp.start_time + h * np.arange(1, n_steps + 1)
     mode = "Jacobi with feedthrough propagation" if feedthrough else "plain Jacobi (one exchange per step)"
-    return ExternalRun("fmpy master", t, forces, wall, mode)
+    mode += ", first-order hold of the forces" if force_rates and any(map(is_rate_wire, wires)) else ", forces held"
+    return ExternalRun("fmpy master", t, forces, wall, mode, last)

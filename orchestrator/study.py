@@ -43,6 +43,8 @@ __all__ = [
     "run_label", "case_name", "CaseStat", "case_statistics", "baseline_statistics", "Comparison",
     "ClaimResult", "paired_relative", "evaluate_claims", "irregularity_share_reading",
     "write_summary_csv", "write_runs_csv", "StudyResult", "run_study",
+    "READINGS", "HEADLINE_READING", "run_settings", "settings_by_run", "distinct_settings",
+    "reading_statistics", "refined_values", "numerical_errors", "decomposition", "self_weight_estimate",
 ]
 
 ELEMENTS = ("rail", "sleeper", "ballast", "layer3")
@@ -79,8 +81,10 @@ class StudySettings:
     scheme and step [s] (None: the scheme's default step); end_time [s] (None: planned, rear
     wheel ``margin`` past the zone); speed [m/s]; margin [m]; load_frequency_hz [Hz] for the
     asphalt parameters; output_interval [s] of the recorded series; smooth_baseline: also run
-    every case once without irregularity (realisation index -1), for the secondary reading of
-    claim (b) (the force the irregularity adds); quick: label only.
+    every case once without irregularity (realisation index -1), for the irregularity-share
+    reading of the claims (the part the irregularity adds); refined: also run realisation 0 of
+    every case once at ``refine_step_factor`` x the step and ``refine_modes_factor`` x the rail
+    and sub-ballast mode counts (the numerical-error estimate); quick: label only.
     """
 
     realizations: int = 5
@@ -99,6 +103,9 @@ class StudySettings:
     load_frequency_hz: float = LOAD_FREQUENCY_HZ
     output_interval: float = 5e-4
     smooth_baseline: bool = True
+    refined: bool = True
+    refine_step_factor: float = 0.5
+    refine_modes_factor: int = 2
     quick: bool = False
 
     def __post_init__(self) -> None:
@@ -118,12 +125,12 @@ class StudySettings:
 
 
 def study_settings(quick: bool) -> StudySettings:
-    """Quick: R = 1 and no smooth-track baseline (7 runs); full: R = 5 plus the 7 smooth-track
-    baseline runs (42 runs). Both at the default pass settings (N = 160, extrapolated coupling
-    at 1e-4 s, ALn 668 at 25 m/s, FRA class 6, seed 1), so the quick study is exactly the
-    r = 0 slice of the full one."""
+    """Quick: R = 1, no smooth-track baseline and no refined runs (7 runs); full: R = 5 plus
+    the 7 smooth-track baseline runs and the 7 refined runs (49 runs). Both at the scenario's
+    default pass settings (what they are is read back from the runs' summaries), so the quick
+    study is exactly the r = 0 slice of the full one."""
     if quick:
-        return StudySettings(realizations=1, smooth_baseline=False, quick=True)
+        return StudySettings(realizations=1, smooth_baseline=False, refined=False, quick=True)
     return StudySettings()
 
 
@@ -151,9 +158,11 @@ class Case:
         return self.material is None
 
 
-def run_label(case: str, realization: int) -> str:
-    """``<case>_r<k>`` for realisation k, ``<case>_smooth`` for the smooth-track baseline (k = -1)."""
-    return f"{case}_r{realization}" if realization >= 0 else f"{case}_smooth"
+def run_label(case: str, realization: int, variant: str = "standard") -> str:
+    """``<case>_r<k>`` for realisation k, ``<case>_smooth`` for the smooth-track baseline (k = -1),
+    ``<case>_r<k>_refined`` for a refined run."""
+    base = f"{case}_r{realization}" if realization >= 0 else f"{case}_smooth"
+    return base if variant in (None, "standard") else f"{base}_{variant}"
 
 
 def case_name(material: str | None, temperature_c: float | None) -> str:
@@ -185,9 +194,35 @@ def study_cases(quick: bool, settings: StudySettings | None = None) -> list[Case
     return cases
 
 
+def _scenario(kw: dict):
+    """The Scenario of a task's scenario dict."""
+    from orchestrator.scenario import IrregularityConfig, Scenario
+
+    kw = dict(kw)
+    kw["irregularity"] = IrregularityConfig(**kw["irregularity"])
+    kw["track_parameters"] = dict(kw["track_parameters"])
+    return Scenario(**kw)
+
+
+def _refined_task(task: dict, settings: StudySettings, out_dir: Path | None) -> dict:
+    """The task at refine_step_factor x its communication step and refine_modes_factor x its
+    rail and sub-ballast mode counts (both as the scenario would resolve them)."""
+    sc = _scenario(task["scenario"])
+    tp = dict(sc.track_parameters)
+    for name, default in (("n_modes_rail", 200), ("n_modes_subballast", 200)):
+        tp[name] = int(settings.refine_modes_factor) * int(tp.get(name, default))
+    scen = dict(task["scenario"], track_parameters=tp, step=sc.comm_step * settings.refine_step_factor,
+                source=task["scenario"]["source"] + ", refined")
+    label = run_label(task["case"], task["realization"], "refined")
+    return {**task, "variant": "refined", "scenario": scen,
+            "run_dir": None if out_dir is None else str(Path(out_dir) / "runs" / label)}
+
+
 def make_tasks(cases: list[Case], settings: StudySettings, fmu_dir: Path, out_dir: Path | None) -> list[dict]:
     """One plain, picklable task dict per (case, realisation) for :func:`run_case`; with
-    ``settings.smooth_baseline`` also one per case on a smooth track (realization = -1)."""
+    ``settings.smooth_baseline`` also one per case on a smooth track (realization = -1); with
+    ``settings.refined`` also realisation 0 of every case refined (variant 'refined', first in
+    the list: the longest runs start first)."""
     fmu_dir = Path(fmu_dir)
     tasks = []
     indices = ([-1] if settings.smooth_baseline else []) + list(range(settings.realizations))
@@ -205,21 +240,118 @@ def make_tasks(cases: list[Case], settings: StudySettings, fmu_dir: Path, out_di
                 "source": f"study case {c.name}, " + (f"realisation {r}" if r >= 0 else "smooth track"),
             }
             run_dir = None if out_dir is None else str(Path(out_dir) / "runs" / run_label(c.name, r))
-            tasks.append({"case": c.name, "realization": r, "run_dir": run_dir, "scenario": scenario})
+            tasks.append({"case": c.name, "realization": r, "variant": "standard", "run_dir": run_dir,
+                          "scenario": scenario})
+    if settings.refined:
+        tasks = [_refined_task(t, settings, out_dir) for t in tasks if t["realization"] == 0] + tasks
     return tasks
 
 
 # --------------------------------------------------------------------------- one run
 
 
+def _num(x) -> float:
+    try:
+        return float(x) if x is not None else _NAN
+    except (TypeError, ValueError):
+        return _NAN
+
+
 def _metrics(summary: dict) -> dict:
     out = {k: _NAN for k in METRICS}
     for e in ELEMENTS:
-        out[f"max_deflection_{e}"] = float(summary.get("max_displacement", {}).get(e, _NAN))
-        out[f"max_acceleration_{e}"] = float(summary.get("max_abs_acceleration", {}).get(e, _NAN))
-    out["max_subgrade_force"] = float(summary.get("max_subgrade_force", _NAN))
-    out["peak_contact_force"] = float(summary.get("peak_contact_force", _NAN))
+        out[f"max_deflection_{e}"] = _num((summary.get("max_displacement") or {}).get(e))
+        out[f"max_acceleration_{e}"] = _num((summary.get("max_abs_acceleration") or {}).get(e))
+    out["max_subgrade_force"] = _num(summary.get("max_subgrade_force"))
+    out["peak_contact_force"] = _num(summary.get("peak_contact_force"))
     return out
+
+
+READINGS: dict[str, str] = {
+    "absolute": "absolute, the paper's eqs. 7–9 (sleepers, ballast blocks and the lumped layer carry "
+                "their weight; the asphalt beam and the rail are weightless)",
+    "absolute_with_beam": "absolute with the asphalt beam's own weight",
+    "train_induced": "train-induced (measured from the static equilibrium under self-weight)",
+    "irregularity_share": "the part the irregularity adds (case minus its smooth-track baseline)",
+}
+"""The readings every claim is judged under (key -> description)."""
+HEADLINE_READING = "absolute"
+"""The paper's own quantity: its eqs. 7-8 carry the gravity terms M_s g and M_b g, eq. 9 none."""
+GRAVITY_READINGS = ("absolute", "absolute_with_beam", "train_induced")
+DEFLECTION_FORCE = tuple(f"max_deflection_{e}" for e in ELEMENTS) + ("max_subgrade_force",)
+"""The metrics gravity changes (accelerations and the contact force are the same in every gravity reading)."""
+
+
+def _level_metrics(d: dict | None, disp_key: str, force_key: str) -> dict | None:
+    """{max_deflection_<layer>, max_subgrade_force} from a summary block with
+    ``{disp_key: {layer: m}, force_key: N}`` (None if the block is missing)."""
+    if not isinstance(d, dict):
+        return None
+    disp = d.get(disp_key) or {}
+    out = {f"max_deflection_{e}": _num(disp.get(e)) for e in ELEMENTS}
+    out["max_subgrade_force"] = _num(d.get(force_key))
+    return out
+
+
+def _reading_metrics(summary: dict, train: dict) -> dict:
+    """{reading: {metric: value}} for the gravity readings the summary provides; accelerations
+    and the contact force are copied from the train-induced metrics (gravity does not change them)."""
+    out = {"train_induced": dict(train)}
+    readings = summary.get("readings") or {}
+    for name in ("train_induced", "absolute", "absolute_with_beam"):
+        lv = _level_metrics(readings.get(name), "max_displacement", "max_subgrade_force")
+        if lv is not None:
+            out[name] = {**train, **lv}
+    return out
+
+
+def _share_metrics(summary: dict) -> dict:
+    """{self_weight, beam_weight, quasi_static: {metric: value}} where the summary has them."""
+    out = {}
+    for name, dk, fk in (("self_weight", "displacement", "subgrade_force"),
+                         ("beam_weight", "displacement", "subgrade_force"),
+                         ("quasi_static", "max_displacement", "max_subgrade_force")):
+        lv = _level_metrics(summary.get(name), dk, fk)
+        if lv is not None:
+            out[name] = lv
+    return out
+
+
+_SKIP_VEHICLE = ("wheel[",)  # initial conditions set from the static start, not settings
+
+
+def run_settings(summary: dict) -> dict:
+    """Flat {setting: value} of what a run used, read from its summary: ``scheme``, ``step`` [s],
+    ``speed`` [m/s], ``simulated_time`` [s], ``output_interval`` [s], ``irregularity.*``,
+    ``track.<parameter>``, ``vehicle.<parameter>`` (the ``effective`` block: set values over
+    the FMUs' defaults), ``fmu.track`` / ``fmu.vehicle`` (GUIDs). Without an ``effective``
+    block only what the summary states elsewhere (scheme, step, GUIDs, scenario values)."""
+    eff = summary.get("effective") or {}
+    sc = summary.get("scenario") or {}
+    out: dict = {}
+    out["scheme"] = eff.get("scheme", summary.get("scheme"))
+    out["step"] = eff.get("step", summary.get("step"))
+    out["speed"] = eff.get("speed", sc.get("speed"))
+    out["simulated_time"] = summary.get("simulated_time")
+    out["output_interval"] = eff.get("output_interval", sc.get("output_interval"))
+    for k, v in (eff.get("irregularity") or sc.get("irregularity") or {}).items():
+        if k in ("kind", "track_class", "seed", "lambda_min", "lambda_max", "n_harmonics", "ramp"):
+            out[f"irregularity.{k}"] = v
+    track = eff.get("track")
+    if track is None:
+        track = sc.get("track_parameters") or {}
+    for k, v in track.items():
+        out[f"track.{k}"] = v
+    vehicle = eff.get("vehicle")
+    if vehicle is None:
+        vehicle = sc.get("vehicle_parameters") or {}
+    for k, v in vehicle.items():
+        if not k.startswith(_SKIP_VEHICLE):
+            out[f"vehicle.{k}"] = v
+    fm = summary.get("fmus") or {}
+    out["fmu.track"] = eff.get("track_guid", (fm.get("track") or {}).get("guid"))
+    out["fmu.vehicle"] = eff.get("vehicle_guid", (fm.get("vehicle") or {}).get("guid"))
+    return {k: v for k, v in out.items() if v is not None}
 
 
 def _precheck_track(params: dict) -> None:
@@ -245,21 +377,22 @@ def run_case(case_dict: dict) -> dict:
     """
     t0 = time.perf_counter()
     row = {"case": case_dict.get("case"), "realization": case_dict.get("realization"),
+           "variant": case_dict.get("variant", "standard"),
            "status": "error", "reason": "", "wall_time": _NAN, "simulated_time": _NAN,
            "run_dir": case_dict.get("run_dir"), **{k: _NAN for k in METRICS}}
     try:
         from orchestrator.run import run
-        from orchestrator.scenario import IrregularityConfig, Scenario
 
-        kw = dict(case_dict["scenario"])
-        kw["irregularity"] = IrregularityConfig(**kw["irregularity"])
-        kw["track_parameters"] = dict(kw["track_parameters"])
-        _precheck_track(kw["track_parameters"])
-        result = run(Scenario(**kw))
+        sc = _scenario(case_dict["scenario"])
+        _precheck_track(sc.track_parameters)
+        result = run(sc)
         s = result.summary
         row.update(status=s["status"], reason=s.get("reason", ""), simulated_time=float(s["simulated_time"]))
+        row["settings"] = run_settings(s)
         if s["status"] == "completed":
             row.update(_metrics(s))
+            row["readings"] = _reading_metrics(s, _metrics(s))
+            row.update(_share_metrics(s))
         if row["run_dir"]:
             result.write(Path(row["run_dir"]), plots=False)
     except Exception as exc:  # noqa: BLE001 - a failed run must not stop the study
@@ -291,16 +424,30 @@ class CaseStat:
     n: int
 
 
-def case_statistics(rows: list[dict], cases: list[Case], realizations: int) -> dict[str, dict[str, CaseStat]]:
-    """{case name: {metric: CaseStat}} from the run rows."""
+def _is_standard(row: dict) -> bool:
+    return row.get("variant", "standard") in (None, "standard")
+
+
+def row_value(row: dict, metric: str, reading: str = "train_induced") -> float:
+    """A run row's metric under a gravity reading (NaN if the run lacks that reading)."""
+    if reading == "train_induced":
+        return _num(row.get(metric))
+    return _num(((row.get("readings") or {}).get(reading) or {}).get(metric))
+
+
+def case_statistics(rows: list[dict], cases: list[Case], realizations: int,
+                    reading: str = "train_induced") -> dict[str, dict[str, CaseStat]]:
+    """{case name: {metric: CaseStat}} from the standard run rows (refined runs excluded),
+    under a gravity reading (default: train-induced, the metric columns of the rows)."""
     out: dict[str, dict[str, CaseStat]] = {}
     for c in cases:
         per = {}
         for m in METRICS:
             vals = np.full(realizations, np.nan)
             for row in rows:
-                if row["case"] == c.name and row["status"] == "completed" and 0 <= row["realization"] < realizations:
-                    vals[row["realization"]] = row[m]
+                if (row["case"] == c.name and row["status"] == "completed" and _is_standard(row)
+                        and row["realization"] is not None and 0 <= row["realization"] < realizations):
+                    vals[row["realization"]] = row_value(row, m, reading)
             ok = vals[np.isfinite(vals)]
             per[m] = CaseStat(tuple(float(v) for v in vals), float(ok.mean()) if ok.size else _NAN,
                               float(ok.std(ddof=1)) if ok.size > 1 else _NAN, int(ok.size))
@@ -312,7 +459,7 @@ def baseline_statistics(rows: list[dict], cases: list[Case]) -> dict[str, dict[s
     """{case name: {metric: value}} of the smooth-track runs (realization = -1; NaN if absent)."""
     out = {c.name: {m: _NAN for m in METRICS} for c in cases}
     for row in rows:
-        if row["realization"] == -1 and row["status"] == "completed" and row["case"] in out:
+        if row["realization"] == -1 and row["status"] == "completed" and row["case"] in out and _is_standard(row):
             out[row["case"]] = {m: row[m] for m in METRICS}
     return out
 
@@ -346,7 +493,8 @@ class Comparison:
     """One number a claim is judged on: value [-] against the pass band [low, high] [-].
 
     se [-]: standard error of value from the paired per-realisation differences (NaN if
-    n < 2); n: realisations used.
+    n < 2); n: realisations used; num_err [-]: numerical-error estimate of value, |value on the
+    refined runs - value on the standard runs| of realisation 0 (NaN without refined runs).
     """
 
     label: str
@@ -355,6 +503,7 @@ class Comparison:
     high: float
     se: float = _NAN
     n: int = 0
+    num_err: float = _NAN
 
     @property
     def available(self) -> bool:
@@ -373,12 +522,26 @@ class Comparison:
         return abs(self.value) > 2.0 * self.se
 
     @property
+    def margin(self) -> float:
+        """Distance of value from the nearest band edge [-] (the decision's margin; NaN if unavailable)."""
+        if not self.available:
+            return _NAN
+        if self.passed:
+            return min(self.value - self.low, self.high - self.value)
+        return max(self.low - self.value, self.value - self.high)
+
+    @property
+    def stat_err(self) -> float:
+        """Statistical error used for robustness: 2 se [-] (NaN without a spread estimate)."""
+        return 2.0 * self.se
+
+    @property
     def robust(self) -> bool | None:
-        """value +/- 2 se lies wholly inside (pass) or wholly outside (fail) the band."""
-        if not (self.available and math.isfinite(self.se)):
+        """The pass/fail decision holds against both errors: margin > max(2 se, num_err).
+        None when either error is not estimated (R < 2, or no refined runs)."""
+        if not (self.available and math.isfinite(self.se) and math.isfinite(self.num_err)):
             return None
-        lo, hi = self.value - 2.0 * self.se, self.value + 2.0 * self.se
-        return (self.low <= lo and hi <= self.high) or hi < self.low or lo > self.high
+        return self.margin > max(self.stat_err, self.num_err)
 
 
 @dataclass(frozen=True)
@@ -431,28 +594,37 @@ def _vals(stats, name, metric):
     return np.asarray(s.values, float) if s is not None else np.array([np.nan])
 
 
-def evaluate_claims(stats: dict[str, dict[str, CaseStat]]) -> list[ClaimResult]:
+def _rel(x: float, y: float) -> float:
+    return x / y - 1.0 if (math.isfinite(x) and math.isfinite(y) and y != 0.0) else _NAN
+
+
+def evaluate_claims(stats: dict[str, dict[str, CaseStat]], refined: dict | None = None) -> list[ClaimResult]:
     """Judge claims (a)-(d) on the case statistics (see :data:`CLAIM_TEXT`); missing cases
-    give unavailable comparisons, and a claim with none available is N/A."""
+    give unavailable comparisons, and a claim with none available is N/A. refined:
+    {case: {metric: value}} of the refined realisation-0 runs (same reading as ``stats``);
+    each comparison's num_err is then |value(refined r0) - value(standard r0)|."""
     ocl = "ocl"
     asphalt = [(m, t) for m in MATERIALS for t in TEMPERATURES]
+    refined = refined or {}
 
-    def cmp(label, x, y, low, high, negate=False):
+    def cmp(label, cx, cy, metric, low, high, negate=False):
+        x, y = _vals(stats, cx, metric), _vals(stats, cy, metric)
         v, se, n = paired_relative(x, y)
-        return Comparison(label, -v if negate else v, low, high, se, n)
+        sign = -1.0 if negate else 1.0
+        xr = _num((refined.get(cx) or {}).get(metric))
+        yr = _num((refined.get(cy) or {}).get(metric))
+        num = abs(sign * _rel(xr, yr) - sign * _rel(float(x[0]), float(y[0])))
+        return Comparison(label, sign * v, low, high, se, n, num)
 
     a, c = [], []
     for t in TEMPERATURES:
         h, d = case_name("HMA-RFI", t), case_name("DAR1.5", t)
         for e in ELEMENTS:
-            m = f"max_deflection_{e}"
-            a.append(cmp(f"{t:g} °C, {e}", _vals(stats, d, m), _vals(stats, h, m), -0.15, 0.15))
-        c.append(cmp(f"{t:g} °C", _vals(stats, d, "max_subgrade_force"), _vals(stats, h, "max_subgrade_force"),
-                     0.0, 0.15))
-    b = [cmp(f"{mat} {t:g} °C", _vals(stats, case_name(mat, t), "max_subgrade_force"),
-             _vals(stats, ocl, "max_subgrade_force"), 0.25, 0.55, negate=True) for mat, t in asphalt]
-    dd = [cmp(f"vs {mat} {t:g} °C, {e}", _vals(stats, ocl, f"max_acceleration_{e}"),
-              _vals(stats, case_name(mat, t), f"max_acceleration_{e}"), 0.0, 0.30)
+            a.append(cmp(f"{t:g} °C, {e}", d, h, f"max_deflection_{e}", -0.15, 0.15))
+        c.append(cmp(f"{t:g} °C", d, h, "max_subgrade_force", 0.0, 0.15))
+    b = [cmp(f"{mat} {t:g} °C", case_name(mat, t), ocl, "max_subgrade_force", 0.25, 0.55, negate=True)
+         for mat, t in asphalt]
+    dd = [cmp(f"vs {mat} {t:g} °C, {e}", ocl, case_name(mat, t), f"max_acceleration_{e}", 0.0, 0.30)
           for mat, t in asphalt for e in ("ballast", "layer3")]
     out = []
     for key, comps in (("a", a), ("b", b), ("c", c), ("d", dd)):
@@ -481,6 +653,155 @@ def irregularity_share_reading(stats: dict, baseline: dict) -> list[Comparison]:
     return out
 
 
+# --------------------------------------------------------------------------- readings, errors, decomposition
+
+
+def reading_statistics(rows: list[dict], cases: list[Case], realizations: int, reading: str) -> dict | None:
+    """{case: {metric: CaseStat}} under one of :data:`READINGS`; None when no completed run
+    provides it (the gravity readings need the track FMU's ``readings`` block; the
+    irregularity share needs the smooth-track baselines)."""
+    if reading == "irregularity_share":
+        base = baseline_statistics(rows, cases)
+        if not any(math.isfinite(v.get("max_subgrade_force", _NAN)) for v in base.values()):
+            return None
+        train = case_statistics(rows, cases, realizations)
+        out = {}
+        for c in cases:
+            per = {}
+            for m in METRICS:
+                vals = np.asarray(train[c.name][m].values, float) - base[c.name][m]
+                ok = vals[np.isfinite(vals)]
+                per[m] = CaseStat(tuple(float(v) for v in vals), float(ok.mean()) if ok.size else _NAN,
+                                  float(ok.std(ddof=1)) if ok.size > 1 else _NAN, int(ok.size))
+            out[c.name] = per
+        return out
+    if reading != "train_induced" and not any(
+            reading in (r.get("readings") or {}) for r in rows if r["status"] == "completed" and _is_standard(r)):
+        return None
+    return case_statistics(rows, cases, realizations, reading)
+
+
+def refined_values(rows: list[dict], reading: str = "train_induced") -> dict[str, dict[str, float]]:
+    """{case: {metric: value}} of the completed refined runs under a gravity reading."""
+    out = {}
+    for r in rows:
+        if r.get("variant") == "refined" and r["status"] == "completed":
+            out[r["case"]] = {m: row_value(r, m, reading) for m in METRICS}
+    return out
+
+
+def numerical_errors(stats: dict, refined: dict) -> dict[str, dict[str, dict]]:
+    """Per case and metric: standard (realisation 0) and refined values, the numerical-error
+    estimate num = |refined - standard| (absolute, SI, and relative to the standard value) and
+    the Monte Carlo standard error of the mean se = std/sqrt(n) (absolute and relative to the
+    mean; NaN for n < 2). {case: {metric: {standard, refined, num, num_rel, mean, se, se_rel, n}}}."""
+    out = {}
+    for case, per in stats.items():
+        ref = refined.get(case) or {}
+        row = {}
+        for m, st in per.items():
+            v0 = float(st.values[0]) if st.values else _NAN
+            vr = _num(ref.get(m))
+            num = abs(vr - v0)
+            se = st.std / math.sqrt(st.n) if st.n > 1 and math.isfinite(st.std) else _NAN
+            row[m] = {"standard": v0, "refined": vr, "num": num,
+                      "num_rel": num / abs(v0) if v0 else _NAN, "mean": st.mean, "se": se,
+                      "se_rel": se / abs(st.mean) if st.mean else _NAN, "n": st.n}
+        out[case] = row
+    return out
+
+
+def decomposition(rows: list[dict], cases: list[Case], realizations: int) -> dict[str, dict[str, dict]]:
+    """Per case, of the max subgrade force and each max deflection (SI): total (mean of the
+    absolute reading, eqs. 7-9), self_weight (the self-weight share), quasi_static (the static
+    wheel loads moved along the track), dynamic = total - self_weight - quasi_static, beam_weight
+    (what the asphalt beam's own weight adds) and total_with_beam. NaN where the runs lack
+    the blocks. {case: {metric: {...}}}."""
+    absolute = case_statistics(rows, cases, realizations, "absolute")
+    with_beam = case_statistics(rows, cases, realizations, "absolute_with_beam")
+    out = {}
+    for c in cases:
+        mine = [r for r in rows if r["case"] == c.name and r["status"] == "completed" and _is_standard(r)
+                and r["realization"] is not None and r["realization"] >= 0]
+        per = {}
+        for m in DEFLECTION_FORCE:
+            def share(name):
+                vals = [_num((r.get(name) or {}).get(m)) for r in mine]
+                vals = [v for v in vals if math.isfinite(v)]
+                return float(np.mean(vals)) if vals else _NAN
+            total = absolute[c.name][m].mean
+            sw, qs = share("self_weight"), share("quasi_static")
+            per[m] = {"total": total, "self_weight": sw, "quasi_static": qs, "dynamic": total - sw - qs,
+                      "beam_weight": share("beam_weight"), "total_with_beam": with_beam[c.name][m].mean}
+        out[c.name] = per
+    return out
+
+
+def self_weight_estimate(rows: list[dict], cases: list[Case]) -> dict[str, dict]:
+    """Per case, the self-weight subgrade force per sleeper from the runs' own parameters [N]:
+    g (M_s + M_b) for the asphalt tracks (beam weightless, eqs. 7-9), + g m_sb d with the beam's
+    weight, g (M_s + M_b + M_oc) for the OCL; g from the vehicle FMU's ``gravity`` (9.81 m/s²
+    if the runs do not record it). {case: {g, M_s, M_b, M_oc | m_sb, d, eqs_7_9, with_beam}}."""
+    out = {}
+    for c in cases:
+        st = next((r["settings"] for r in rows if r["case"] == c.name and _is_standard(r) and r.get("settings")), None)
+        if not st:
+            continue
+        g = _num(st.get("vehicle.gravity", 9.81))
+        ms, mb = _num(st.get("track.M_s")), _num(st.get("track.M_b"))
+        layer = int(st.get("track.layer", c.layer))
+        if layer == 2:
+            moc = _num(st.get("track.M_oc"))
+            f = g * (ms + mb + moc)
+            out[c.name] = {"g": g, "M_s": ms, "M_b": mb, "M_oc": moc, "eqs_7_9": f, "with_beam": f}
+        else:
+            msb, d = _num(st.get("track.m_sb")), _num(st.get("track.d"))
+            f = g * (ms + mb)
+            out[c.name] = {"g": g, "M_s": ms, "M_b": mb, "m_sb": msb, "d": d, "eqs_7_9": f,
+                           "with_beam": f + g * msb * d}
+    return out
+
+
+def settings_by_run(rows: list[dict], variant: str = "standard") -> dict[str, dict]:
+    """{run label: run_settings} of the runs of one variant that recorded their settings."""
+    return {run_label(r["case"], r["realization"] if r["realization"] is not None else 0, r.get("variant", "standard")):
+            r["settings"] for r in rows if r.get("settings") and r.get("variant", "standard") == variant}
+
+
+def _key(v):
+    return json.dumps(v, sort_keys=True, default=str)
+
+
+def distinct_settings(per_run: dict[str, dict]) -> dict[str, list[dict]]:
+    """{setting: [{"value": v, "runs": [label, ...]}, ...]} over the runs, one entry per
+    distinct value (a setting a run lacks counts as the value None)."""
+    keys = sorted({k for st in per_run.values() for k in st})
+    out = {}
+    for k in keys:
+        groups: dict[str, dict] = {}
+        for label, st in sorted(per_run.items()):
+            v = st.get(k)
+            groups.setdefault(_key(v), {"value": v, "runs": []})["runs"].append(label)
+        out[k] = sorted(groups.values(), key=lambda g: g["runs"][0])
+    return out
+
+
+def evaluate_readings(rows: list[dict], cases: list[Case], realizations: int) -> dict[str, dict]:
+    """{reading: {"available", "stats", "claims", "all_hold"}} for every reading of
+    :data:`READINGS` (refined runs give the numerical errors of the gravity readings)."""
+    out = {}
+    for name in READINGS:
+        st = reading_statistics(rows, cases, realizations, name)
+        if st is None:
+            out[name] = {"available": False, "stats": None, "claims": [], "all_hold": None}
+            continue
+        ref = refined_values(rows, name) if name in GRAVITY_READINGS else None
+        claims = evaluate_claims(st, ref)
+        hold = None if any(c.status == "N/A" for c in claims) else all(c.status == "PASS" for c in claims)
+        out[name] = {"available": True, "stats": st, "claims": claims, "all_hold": hold}
+    return out
+
+
 # --------------------------------------------------------------------------- files
 
 
@@ -500,7 +821,7 @@ def write_summary_csv(path: Path, cases: list[Case], stats: dict, rows: list[dic
         w = csv.writer(fh)
         w.writerow(summary_columns())
         for c in cases:
-            n_fail = sum(1 for r in rows if r["case"] == c.name and r["status"] != "completed"
+            n_fail = sum(1 for r in rows if r["case"] == c.name and r["status"] != "completed" and _is_standard(r)
                          and r["realization"] is not None and r["realization"] >= 0)
             line = [c.name, c.material or "OCL", "" if c.temperature_c is None else f"{c.temperature_c:g}",
                     c.layer, stats[c.name]["max_subgrade_force"].n, n_fail]
@@ -513,15 +834,16 @@ def write_summary_csv(path: Path, cases: list[Case], stats: dict, rows: list[dic
 
 def write_runs_csv(path: Path, rows: list[dict]) -> Path:
     """Every run (SI units), sorted by case and realisation."""
-    cols = ["case", "realization", "status", "wall_time [s]", "simulated_time [s]"]
+    cols = ["case", "realization", "variant", "status", "wall_time [s]", "simulated_time [s]"]
     cols += [f"{m} [{'m' if 'deflection' in m else 'm/s2' if 'acceleration' in m else 'N'}]" for m in METRICS]
     cols += ["reason"]
     path = Path(path)
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
-        for r in sorted(rows, key=lambda r: (str(r["case"]), r["realization"] if r["realization"] is not None else -2)):
-            w.writerow([r["case"], r["realization"], r["status"], f"{r['wall_time']:.3f}",
+        for r in sorted(rows, key=lambda r: (str(r["case"]), r["realization"] if r["realization"] is not None else -2,
+                                             str(r.get("variant", "standard")))):
+            w.writerow([r["case"], r["realization"], r.get("variant", "standard"), r["status"], f"{r['wall_time']:.3f}",
                         f"{r['simulated_time']:.6g}"] + [f"{r[m]:.8g}" for m in METRICS] + [r["reason"]])
     return path
 
@@ -534,9 +856,13 @@ class StudyResult:
     """What :func:`run_study` did: settings, cases, one row per run, statistics, claims, files.
 
     wall_time [s] of the whole study; workers: processes used; fmu_dir: folder the FMUs were
-    copied from; fmus: {name: GUID} of the snapshot used by every run; stats:
-    {case: {metric: CaseStat}} over the realisations; baseline: {case: {metric: value}} of the
-    smooth-track runs (NaN without them); claims: the four ClaimResult.
+    copied from; fmus: {name: GUID} of the snapshot (what the runs used is in their summaries:
+    :attr:`run_settings`); stats: {case: {metric: CaseStat}} over the realisations,
+    train-induced; baseline: {case: {metric: value}} of the smooth-track runs (NaN without
+    them); readings: :func:`evaluate_readings`; claims: the four ClaimResult under
+    :attr:`claims_reading` (the paper's own quantity, :data:`HEADLINE_READING`, when the runs
+    provide it, else train-induced); refined: {case: {metric: value}} of the refined runs
+    (train-induced; empty when skipped).
     """
 
     out_dir: Path
@@ -551,21 +877,53 @@ class StudyResult:
     fmu_dir: Path
     fmus: dict = field(default_factory=dict)
     paths: dict = field(default_factory=dict)
+    readings: dict = field(default_factory=dict)
+    claims_reading: str = "train_induced"
+    refined: dict = field(default_factory=dict)
 
     @property
     def failed_rows(self) -> list[dict]:
         return [r for r in self.rows if r["status"] != "completed"]
 
     @property
+    def standard_rows(self) -> list[dict]:
+        return [r for r in self.rows if _is_standard(r)]
+
+    @property
     def irregularity_share(self) -> list[Comparison]:
-        """Secondary reading of claim (b) (see :func:`irregularity_share_reading`)."""
+        """Claim (b) under the irregularity-share reading (see :func:`irregularity_share_reading`)."""
         return irregularity_share_reading(self.stats, self.baseline)
+
+    @property
+    def run_settings(self) -> dict[str, dict]:
+        """{"standard": distinct_settings, "refined": distinct_settings} from the runs' summaries."""
+        return {v: distinct_settings(settings_by_run(self.rows, v)) for v in ("standard", "refined")}
+
+    @property
+    def numerical_errors(self) -> dict:
+        """:func:`numerical_errors` under the claims' reading (empty dicts without refined runs)."""
+        st = self.readings.get(self.claims_reading, {}).get("stats") or self.stats
+        return numerical_errors(st, refined_values(self.rows, self.claims_reading))
+
+    @property
+    def decomposition(self) -> dict:
+        return decomposition(self.rows, self.cases, self.settings.realizations)
+
+    @property
+    def self_weight_estimate(self) -> dict:
+        return self_weight_estimate(self.rows, self.cases)
+
+    @property
+    def mode(self) -> str:
+        st = self.settings
+        return ("quick" if st == study_settings(True) else "full" if st == study_settings(False)
+                else "custom settings")
 
     def claims_table(self) -> str:
         """Plain-text claims table (for the terminal)."""
         from orchestrator.study_report import claims_text
 
-        return claims_text(self.claims)
+        return claims_text(self.claims, self.claims_reading)
 
 
 def _snapshot_fmus(fmu_dir: Path, out_dir: Path) -> tuple[Path, dict]:
@@ -585,6 +943,10 @@ def _snapshot_fmus(fmu_dir: Path, out_dir: Path) -> tuple[Path, dict]:
         shutil.copy2(fmu_dir / n, dest / n)
         guids[n] = read_description(dest / n).guid
     return dest, guids
+
+
+def _task_key(t: dict) -> str:
+    return run_label(t["case"], t["realization"], t.get("variant", "standard"))
 
 
 def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict], str]:
@@ -609,7 +971,7 @@ def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict
             return rows, ""
         from orchestrator.parallel import DaskExecutor, Job
 
-        by_key = {f"{t['case']}_r{t['realization']}": t for t in tasks}
+        by_key = {_task_key(t): t for t in tasks}
         with DaskExecutor(workers=workers) as ex, ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
             for oc in stream:
                 done(oc.value if oc.ok else {**_error_row(by_key[oc.key]), "reason": oc.error})
@@ -621,9 +983,9 @@ def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict
 
 
 def _error_row(task: dict) -> dict:
-    return {"case": task["case"], "realization": task["realization"], "status": "error", "reason": "",
-            "wall_time": _NAN, "simulated_time": _NAN, "run_dir": task.get("run_dir"),
-            **{k: _NAN for k in METRICS}}
+    return {"case": task["case"], "realization": task["realization"], "variant": task.get("variant", "standard"),
+            "status": "error", "reason": "", "wall_time": _NAN, "simulated_time": _NAN,
+            "run_dir": task.get("run_dir"), **{k: _NAN for k in METRICS}}
 
 
 def run_study(out_dir, quick: bool = False, realizations: int | None = None, workers: int | None = None,
@@ -631,11 +993,12 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
               settings: StudySettings | None = None) -> StudyResult:
     """Run the study and write its files into ``out_dir``.
 
-    quick: R = 1 (see :func:`study_settings`); realizations: override R; workers: processes
-    (default ``os.cpu_count()``; 1 = in this process); progress: tqdm bar over completed runs;
-    fmu_dir: folder with track.fmu and vehicle_aln668.fmu (default ``build/``; built there if
-    missing, then copied to ``out_dir/fmus``); cases, settings: override the seven cases /
-    the settings (tests use a reduced study). Failed runs are recorded, never raised.
+    quick: R = 1, no baselines, no refined runs (see :func:`study_settings`); realizations:
+    override R; workers: processes (default ``os.cpu_count()``; 1 = in this process);
+    progress: tqdm bar over completed runs; fmu_dir: folder with track.fmu and
+    vehicle_aln668.fmu (default ``build/``; built there if missing, then copied to
+    ``out_dir/fmus``); cases, settings: override the seven cases / the settings (tests use a
+    reduced study). Failed runs are recorded, never raised.
     """
     from dataclasses import replace
 
@@ -665,14 +1028,17 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     rows, stop_reason = _execute(tasks, min(n_workers, len(tasks)), progress)
     if stop_reason:
         print(f"study: {stop_reason}; writing the partial results")
-    done_keys = {(r["case"], r["realization"]) for r in rows}
+    done_keys = {_task_key(r) for r in rows}
     rows += [{**_error_row(t), "status": "not run", "reason": stop_reason}
-             for t in tasks if (t["case"], t["realization"]) not in done_keys]
-    rows.sort(key=lambda r: (names.index(r["case"]), r["realization"]))
+             for t in tasks if _task_key(t) not in done_keys]
+    rows.sort(key=lambda r: (names.index(r["case"]), r["realization"], str(r.get("variant", "standard"))))
     stats = case_statistics(rows, case_list, st.realizations)
-    claims = evaluate_claims(stats)
-    res = StudyResult(out_dir=out, settings=st, cases=case_list, rows=rows, stats=stats, claims=claims,
-                      baseline=baseline_statistics(rows, case_list), wall_time=_NAN, workers=min(n_workers, len(tasks)), fmu_dir=src, fmus=guids)
+    readings = evaluate_readings(rows, case_list, st.realizations)
+    reading = HEADLINE_READING if readings[HEADLINE_READING]["available"] else "train_induced"
+    res = StudyResult(out_dir=out, settings=st, cases=case_list, rows=rows, stats=stats,
+                      claims=readings[reading]["claims"], baseline=baseline_statistics(rows, case_list),
+                      wall_time=_NAN, workers=min(n_workers, len(tasks)), fmu_dir=src, fmus=guids,
+                      readings=readings, claims_reading=reading, refined=refined_values(rows))
     res.paths["summary.csv"] = write_summary_csv(out / "summary.csv", case_list, stats, rows)
     res.paths["runs.csv"] = write_runs_csv(out / "runs.csv", rows)
     res.paths.update(write_figures(res, out))
@@ -682,28 +1048,82 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     return res
 
 
-def _write_json(res: StudyResult, path: Path) -> Path:
-    def clean(x):
-        if isinstance(x, float) and not math.isfinite(x):
-            return None
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(v) for v in x]
-        return x
+def _clean(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, (np.floating,)):
+        return _clean(float(x))
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    return x
 
-    data = {
-        "settings": asdict(res.settings), "wall_time": res.wall_time, "workers": res.workers,
-        "fmu_source": str(res.fmu_dir), "fmus": res.fmus,
+
+def _comparison_json(k: Comparison) -> dict:
+    return {**asdict(k), "passed": k.passed, "resolved": k.resolved, "robust": k.robust, "margin": k.margin,
+            "stat_err": k.stat_err}
+
+
+def _claims_json(claims: list[ClaimResult]) -> list[dict]:
+    return [{"key": c.key, "status": c.status, "statement": c.statement, "criterion": c.criterion,
+             "comparisons": [_comparison_json(k) for k in c.comparisons]} for c in claims]
+
+
+def _stats_json(stats: dict | None) -> dict | None:
+    if stats is None:
+        return None
+    return {case: {m: {"mean": s.mean, "std": s.std, "n": s.n, "values": list(s.values)} for m, s in per.items()}
+            for case, per in stats.items()}
+
+
+def study_data(res: StudyResult) -> dict:
+    """Everything study.json holds except the per-run rows (the input of the docs' generated
+    blocks, ``orchestrator.study_report.doc_blocks``)."""
+    from orchestrator.study_report import claims_measured
+
+    def r_json(name, r):
+        return {"description": READINGS[name], "available": r["available"], "all_claims_hold": r["all_hold"],
+                "claims": _claims_json(r["claims"]) if r["available"] else [],
+                "stats": _stats_json(r["stats"])}
+
+    refined_done = [r for r in res.rows if r.get("variant") == "refined"]
+    return {
+        "mode": res.mode, "requested_settings": asdict(res.settings), "wall_time": res.wall_time,
+        "workers": res.workers, "fmu_source": str(res.fmu_dir), "fmu_snapshot": res.fmus,
+        "run_settings": res.run_settings,
+        "n_runs": len(res.rows), "n_completed": sum(r["status"] == "completed" for r in res.rows),
+        "run_wall_times": [r["wall_time"] for r in res.rows],
         "cases": [{"name": c.name, "label": c.label, "material": c.material, "temperature_c": c.temperature_c,
                    "layer": c.layer, "track_parameters": c.track_parameters} for c in res.cases],
-        "rows": res.rows,
+        "stats": _stats_json(res.stats),
         "baseline_smooth_track": res.baseline,
-        "claim_b_irregularity_share": [{**asdict(k), "passed": k.passed, "resolved": k.resolved,
-                                        "robust": k.robust} for k in res.irregularity_share],
-        "claims": [{"key": c.key, "status": c.status, "statement": c.statement, "criterion": c.criterion,
-                    "comparisons": [{**asdict(k), "passed": k.passed, "resolved": k.resolved, "robust": k.robust}
-                                    for k in c.comparisons]} for c in res.claims],
+        "claims_reading": res.claims_reading,
+        "claims": _claims_json(res.claims),
+        "claim_b_irregularity_share": [_comparison_json(k) for k in res.irregularity_share],
+        "readings": {n: r_json(n, r) for n, r in res.readings.items()},
+        "readings_table": [
+            {"claim": key, "reading": n,
+             "status": next((c.status for c in r["claims"] if c.key == key), "unavailable")
+             if r["available"] else "unavailable",
+             "measured": next((claims_measured(c) for c in r["claims"] if c.key == key), "")
+             if r["available"] else ""}
+            for key in CLAIM_TEXT for n, r in res.readings.items()],
+        "readings_all_claims_hold": [n for n, r in res.readings.items() if r["all_hold"]],
+        "refined_runs": {"run": bool(res.settings.refined), "n": len(refined_done),
+                         "n_completed": sum(r["status"] == "completed" for r in refined_done),
+                         "step_factor": res.settings.refine_step_factor,
+                         "modes_factor": res.settings.refine_modes_factor,
+                         "reason": "" if res.settings.refined else "skipped (quick mode or settings.refined = False)"},
+        "numerical_error": {"reading": res.claims_reading, "per_case": res.numerical_errors},
+        "decomposition": res.decomposition,
+        "self_weight_estimate": res.self_weight_estimate,
     }
-    path.write_text(json.dumps(clean(data), indent=2, default=str), encoding="utf-8")
+
+
+def _write_json(res: StudyResult, path: Path) -> Path:
+    data = {**study_data(res), "rows": res.rows}
+    path.write_text(json.dumps(_clean(data), indent=2, default=str), encoding="utf-8")
     return path

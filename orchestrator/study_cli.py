@@ -52,7 +52,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     print(res.claims_table())
     n_bad = len(res.failed_rows)
     print(f"{len(res.rows) - n_bad}/{len(res.rows)} runs completed in {res.wall_time:.1f} s on {res.workers} "
-          f"worker(s)" + (f"; {n_bad} failed (see the report, section 7)" if n_bad else ""))
+          f"worker(s)" + (f"; {n_bad} failed (see the report, section 'Runs')" if n_bad else ""))
     print(f"report: {res.paths['report.md']}")
     return 0 if n_bad < len(res.rows) else 1
 

@@ -13,9 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.study import ELEMENTS, METRICS, TEMPERATURES, ClaimResult, Comparison, run_label
+from orchestrator.study import (
+    CLAIM_TEXT, DEFLECTION_FORCE, ELEMENTS, GRAVITY_READINGS, HEADLINE_READING, METRICS, READINGS,
+    TEMPERATURES, ClaimResult, Comparison, run_label,
+)
 
-__all__ = ["REPORT_SECTIONS", "CLAIM_DRIVERS", "claims_text", "write_figures", "write_report"]
+__all__ = ["REPORT_SECTIONS", "CLAIM_DRIVERS", "claims_text", "claims_measured", "write_figures", "write_report",
+           "setting_text", "DOC_BLOCKS", "doc_blocks"]
 
 REPORT_SECTIONS = (
     "## 1. Scenario",
@@ -23,8 +27,11 @@ REPORT_SECTIONS = (
     "## 3. Results",
     "## 4. Figures",
     "## 5. Claims of the paper",
-    "## 6. Assumptions and caveats",
-    "## 7. Runs",
+    "## 6. Claims under every reading",
+    "## 7. Where the subgrade force and the deflections come from",
+    "## 8. Numerical and statistical error",
+    "## 9. Assumptions and caveats",
+    "## 10. Runs",
 )
 """Section headings of report.md, in order."""
 
@@ -71,6 +78,11 @@ def _band(c: Comparison) -> str:
     return f"[{100 * c.low:g} %, {100 * c.high:g} %]"
 
 
+def claims_measured(claim: ClaimResult) -> str:
+    """One line: what the comparisons of a claim measured."""
+    return _measured(claim)
+
+
 def _measured(claim: ClaimResult) -> str:
     av = claim.available
     if not av:
@@ -93,23 +105,36 @@ def _mc(claim: ClaimResult) -> str:
     av = claim.available
     if not av:
         return "–"
+    parts = []
     if not any(math.isfinite(c.se) for c in av):
-        return f"R = {max(c.n for c in av)}: no spread estimate (needs R ≥ 2)"
-    res = [c for c in av if c.resolved]
+        parts.append(f"R = {max(c.n for c in av)}: no spread estimate (needs R ≥ 2)")
+    else:
+        res = [c for c in av if c.resolved]
+        parts.append(f"R = {max(c.n for c in av)}, paired: {len(res)}/{len(av)} differences exceed 2 SE")
+    if not any(math.isfinite(c.num_err) for c in av):
+        parts.append("no numerical-error estimate (no refined runs)")
+    else:
+        worst = max((c.num_err for c in av if math.isfinite(c.num_err)), default=math.nan)
+        parts.append(f"numerical error ≤ {100 * worst:.2f} % (refined runs)")
     rob = [c for c in av if c.robust]
-    return (f"R = {max(c.n for c in av)}, paired: {len(res)}/{len(av)} differences exceed 2 SE; "
-            f"{len(rob)}/{len(av)} pass/fail decisions hold at ± 2 SE")
+    judged = [c for c in av if c.robust is not None]
+    parts.append(f"robust (margin > max(2 SE, numerical error)): {len(rob)}/{len(av)}" if judged
+                 else "robustness not judged (needs both error estimates)")
+    return "; ".join(parts)
 
 
-def claims_text(claims: list[ClaimResult]) -> str:
-    """Plain-text claims table for the terminal."""
-    lines = [f"{'claim':5s} {'result':6s}  measured"]
+def claims_text(claims: list[ClaimResult], reading: str | None = None) -> str:
+    """Plain-text claims table for the terminal (``reading``: the reading the claims are judged under)."""
+    lines = []
+    if reading:
+        lines.append(f"claims judged under the {reading} reading ({READINGS.get(reading, reading)})")
+    lines.append(f"{'claim':5s} {'result':6s}  measured")
     for c in claims:
         part = " (partial)" if c.partial and c.available else ""
         lines.append(f"({c.key})   {c.status:6s}  {c.statement}{part}")
         lines.append(f"{'':14s}criterion: {c.criterion}")
         lines.append(f"{'':14s}measured: {_measured(c)}")
-        lines.append(f"{'':14s}Monte Carlo: {_mc(c)}")
+        lines.append(f"{'':14s}errors: {_mc(c)}")
     return "\n".join(lines)
 
 
@@ -213,99 +238,167 @@ def write_figures(res, out_dir: Path) -> dict[str, Path]:
 # --------------------------------------------------------------------------- report
 
 
-def _track_defaults(fmu: Path) -> dict:
-    from orchestrator.fmu_io import read_description
+def _val(v) -> str:
+    """A setting value as text (floats to 12 significant digits)."""
+    if isinstance(v, bool) or v is None:
+        return str(v)
+    if isinstance(v, float):
+        return f"{v:.12g}"
+    return str(v)
 
-    md = read_description(fmu)
-    return {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
+
+def setting_text(groups, fmt=_val, max_runs: int = 4) -> str:
+    """Text of one setting from :func:`orchestrator.study.distinct_settings` groups: the value
+    if every run used the same, else the distinct values with the runs that used them."""
+    if not groups:
+        return "– (not recorded by the runs)"
+    if len(groups) == 1:
+        return fmt(groups[0]["value"])
+    parts = []
+    for g in groups:
+        runs = g["runs"]
+        more = f", … {len(runs) - max_runs} more" if len(runs) > max_runs else ""
+        parts.append(f"{fmt(g['value'])} ({', '.join(runs[:max_runs])}{more})")
+    return "**differs between runs**: " + "; ".join(parts)
+
+
+def _single(groups):
+    return groups[0]["value"] if groups and len(groups) == 1 else None
+
+
+def _case_groups(res, case: str, key: str):
+    from orchestrator.study import distinct_settings, settings_by_run
+
+    per = {k: v for k, v in settings_by_run(res.rows).items() if k.startswith(case + "_")}
+    return distinct_settings(per).get(key)
 
 
 def _scenario_section(res) -> list[str]:
-    from orchestrator.run import track_geometry
-    from orchestrator.scenario import Scenario
-    from orchestrator.coupling import default_step
-
-    st = res.settings
-    snap = res.out_dir / "fmus"
-    sc = Scenario(track_fmu=str(snap / "track.fmu"), vehicle_fmu=str(snap / "vehicle_aln668.fmu"),
-                  track_parameters=dict(res.cases[0].track_parameters))
-    try:
-        length, zone = track_geometry(sc)
-        geo = f"l = N d = {length:g} m; evaluation zone {zone[0]:g}–{zone[1]:g} m"
-    except Exception as exc:  # noqa: BLE001
-        geo = f"(track geometry not readable: {exc})"
-    ends = sorted({round(r["simulated_time"], 6) for r in res.rows if math.isfinite(r["simulated_time"])
-                   and r["status"] == "completed"})
-    step = st.step if st.step is not None else default_step(st.scheme)
     from dataclasses import asdict
 
-    from orchestrator.study import study_settings
+    rs = res.run_settings
+    std, ref = rs["standard"], rs["refined"]
+    from orchestrator.study import distinct_settings, settings_by_run
 
-    mode = ("quick" if st == study_settings(True) else "full" if st == study_settings(False)
-            else "custom settings")
-    return [
+    rough = distinct_settings({k: v for k, v in settings_by_run(res.rows).items() if not k.endswith("_smooth")})
+
+    def t(key, fmt=_val):
+        return setting_text((rough if key.startswith("irregularity.") else std).get(key), fmt)
+
+    n, d = _single(std.get("track.n_sleepers")), _single(std.get("track.d"))
+    zs, ze = _single(std.get("track.zone_start_fraction")), _single(std.get("track.zone_end_fraction"))
+    if None not in (n, d, zs, ze):
+        length = n * d
+        geo = f"l = N d = {length:g} m; evaluation zone {zs * length:g}–{ze * length:g} m"
+    else:
+        geo = "geometry differs between runs (see the table below)"
+    speed = _single(std.get("vehicle.speed")) or _single(std.get("speed"))
+    snap_ok = all(_single(std.get(f"fmu.{k}")) == res.fmus.get(f) for k, f in
+                  (("track", "track.fmu"), ("vehicle", "vehicle_aln668.fmu")))
+    lines = [
         REPORT_SECTIONS[0], "",
-        f"Mode: **{mode}**. Study wall time {res.wall_time:.1f} s on {res.workers} worker process(es).", "",
+        f"Mode: **{res.mode}**. Study wall time {res.wall_time:.1f} s on {res.workers} worker process(es). "
+        "Every setting below is read from the runs' own `summary.json` (its `effective` block: the "
+        "values set on the FMUs over their modelDescription defaults), standard runs only; a "
+        "setting the runs disagree on lists its distinct values.", "",
         "| item | value |", "|---|---|",
-        "| vehicle | ALn 668 railcar, 10-DOF, empty (`vehicle_aln668.fmu`, [ref] §2; masses/suspension "
+        "| vehicle | ALn 668 railcar, 10-DOF, empty (`vehicle_aln668.fmu`, dimensions from Italian Wikipedia; masses/suspension "
         "**assumption**) |",
-        f"| speed | {st.speed:g} m/s ({3.6 * st.speed:g} km/h) |",
-        f"| track | N = {st.n_sleepers} sleepers, {geo} |",
-        f"| end time | {', '.join(f'{t:g}' for t in ends) or '–'} s "
-        f"({'planned: rear wheel ' + format(st.margin, 'g') + ' m past the zone' if st.end_time is None else 'set'}) |",
-        f"| coupling | {st.scheme}, communication step {step:g} s |",
-        f"| irregularity | FRA class {st.track_class}, 1–50 m wavelengths, 2000 harmonics, faded in over 5 m; "
-        f"seed {st.seed}, realisations r = 0..{st.realizations - 1} (R = {st.realizations}), the same for "
-        "every case (common random numbers) |",
-        f"| load frequency for the asphalt | {st.load_frequency_hz:g} Hz (seed §6) |",
-        "| FMUs | " + "; ".join(f"`{n}` GUID {g}" for n, g in res.fmus.items())
-        + f" (copied from `{res.fmu_dir}` into `fmus/`) |", "",
-        "Settings (`orchestrator.study.StudySettings`; None = FMU or scheme default): "
-        + ", ".join(f"{k} = {v}" for k, v in asdict(st).items()), "",
+        "| speed | " + (f"{speed:g} m/s ({3.6 * speed:g} km/h)" if isinstance(speed, (int, float)) else t("vehicle.speed"))
+        + " |",
+        f"| track | N = {t('track.n_sleepers')} sleepers, d = {t('track.d')} m, {geo} |",
+        f"| end time | {t('simulated_time', lambda v: format(v, 'g'))} s |",
+        f"| coupling | {t('scheme')}, communication step {t('step', lambda v: format(v, 'g'))} s |",
+        f"| internal FMU steps | track `max_internal_step` {t('track.max_internal_step', lambda v: format(v, 'g'))} s, "
+        f"vehicle `max_internal_step` {t('vehicle.max_internal_step', lambda v: format(v, 'g'))} s |",
+        f"| modes | rail K = {t('track.n_modes_rail')}, sub-ballast K̃ = {t('track.n_modes_subballast')} |",
+        f"| irregularity | {t('irregularity.kind')}, FRA class {t('irregularity.track_class')}, "
+        f"{t('irregularity.lambda_min')}–{t('irregularity.lambda_max')} m wavelengths, "
+        f"{t('irregularity.n_harmonics')} harmonics, faded in over {t('irregularity.ramp')} m; seed "
+        f"{t('irregularity.seed')}, realisations r = 0..{res.settings.realizations - 1} "
+        f"(R = {res.settings.realizations}), the same for every case (common random numbers)"
+        + ("; plus one smooth-track baseline per case (no irregularity, realisation -1)"
+           if any(k.endswith("_smooth") for k in settings_by_run(res.rows)) else "; no smooth-track baselines")
+        + " |",
+        f"| recording interval | {t('output_interval', lambda v: format(v, 'g'))} s |",
+        f"| load frequency for the asphalt | {res.settings.load_frequency_hz:g} Hz (seed §6) |",
+        f"| FMUs | `track.fmu` GUID {t('fmu.track')}; `vehicle_aln668.fmu` GUID {t('fmu.vehicle')} "
+        f"(snapshot copied from `{res.fmu_dir}` into `fmus/`"
+        + ("" if snap_ok else "; **the runs' GUIDs differ from the snapshot's**: "
+           + ", ".join(f"{k} {v}" for k, v in res.fmus.items())) + ") |", "",
     ]
+    common = {k: g for k, g in std.items() if len(g) == 1}
+    differ = {k: g for k, g in std.items() if len(g) > 1}
+    lines += ["**Settings of the standard runs** (every key the runs' summaries record; `track.*`, "
+              "`vehicle.*`: FMU parameters; `fmu.*`: GUIDs):", "",
+              "| setting | value (every run) |", "|---|---|"]
+    lines += [f"| `{k}` | {_cell(_val(g[0]['value']))} |" for k, g in common.items()]
+    lines.append("")
+    if differ:
+        lines += ["Settings that differ between runs (the layer-3 parameters differ by case by design; "
+                  "anything else here is a finding):", "", "| setting | values (runs) |", "|---|---|"]
+        lines += [f"| `{k}` | {_cell(setting_text(g, max_runs=3))} |" for k, g in differ.items()]
+        lines.append("")
+    if ref:
+        changed = {k: g for k, g in ref.items() if [x["value"] for x in g] != [x["value"] for x in std.get(k, [])]
+                   and k != "simulated_time" and not k.startswith("fmu.")
+                   and not (len(g) > 1 and k in differ)}
+        lines += ["**Refined runs** (realisation 0 of every case, for the numerical error, §8): the settings "
+                  "that differ from the standard runs, read from their summaries:", "",
+                  "| setting | standard runs | refined runs |", "|---|---|---|"]
+        lines += [f"| `{k}` | {_cell(setting_text(std.get(k)))} | {_cell(setting_text(g))} |" for k, g in changed.items()]
+        lines.append("")
+    elif not res.settings.refined:
+        lines += ["Refined runs: **skipped** (quick mode): no numerical-error estimate in this report (§8).", ""]
+    lines += ["Study request (`orchestrator.study.StudySettings`; None = left to the scenario or FMU; what "
+              "the runs used is the table above): " + ", ".join(f"{k} = {v}" for k, v in asdict(res.settings).items()),
+              ""]
+    return lines
 
 
 def _inputs_section(res) -> list[str]:
-    from orchestrator.layer_params import OCL_TABLE2, TrackGeometry
+    from orchestrator.layer_params import TrackGeometry
 
     lines = [REPORT_SECTIONS[1], "",
              "Asphalt sub-ballast (track FMU `layer = 1`), derived by `layer_params.subballast_parameters` "
              f"at the load frequency {res.settings.load_frequency_hz:g} Hz. |E*| and φ come from the "
              "presets' master curves, which are **ASSUMPTIONS**: the seed's Figure 4 (the measured "
-             "isotherms) is not available, so the curves were chosen, not fitted (`docs/materials.md` §4).", "",
+             "isotherms) is not available, so the curves were chosen, not fitted (`docs/materials.md` §4). "
+             "m_sb … C_sb are the values the runs used (their summaries).", "",
              "| case | \\|E*\\| [MPa] | φ [°] | η = tan φ [-] | m_sb [kg/m] | EI_sb [N m²] | ξ_sb [-] | "
              "K_sb [N/m] | C_sb [N s/m] |", "|---|---|---|---|---|---|---|---|---|"]
+
+    def cv(case, key, nd):
+        g = _case_groups(res, case, f"track.{key}")
+        return _cell(setting_text(g, lambda v: f"{v:.{nd}g}" if isinstance(v, float) else str(v), max_runs=2))
+
     for c in res.cases:
         sb = c.subballast
         if sb is None or c.is_reference:
             continue
-        p = c.track_parameters
         lines.append(f"| {c.label} | {sb.modulus / 1e6:.0f} | {math.degrees(math.atan(sb.loss_factor)):.1f} | "
-                     f"{sb.loss_factor:.3f} | {p['m_sb']:.1f} | {p['EI_sb']:.4g} | {p['xi_sb']:.3f} | "
-                     f"{p['K_sb']:.4g} | {p['C_sb']:.4g} |")
+                     f"{sb.loss_factor:.3f} | {cv(c.name, 'm_sb', 4)} | {cv(c.name, 'EI_sb', 4)} | "
+                     f"{cv(c.name, 'xi_sb', 3)} | {cv(c.name, 'K_sb', 4)} | {cv(c.name, 'C_sb', 4)} |")
     g = TrackGeometry()
+    std = res.run_settings["standard"]
+    ocl = next((c.name for c in res.cases if c.is_reference), None)
+    oc = {k: setting_text(_case_groups(res, ocl, f"track.{k}")) for k in ("M_oc", "K_oc", "C_oc")} if ocl else {}
     lines += ["",
               f"Geometry (all **assumptions** except h and d): h = {g.subballast_thickness:g} m, "
               f"d = {g.sleeper_spacing:g} m, b_eff = {g.effective_beam_width:.3f} m, l_e = {g.support_length:g} m, "
               f"b = {g.sleeper_width:g} m, h_b = {g.ballast_depth:g} m, α = {math.degrees(g.spread_angle):g}°; "
               "K_sb from the load-spreading pyramid, C_sb = η K_sb / (2π f) (equivalent viscous damping at "
-              "2 Hz only).", "",
-              f"Over-compacted layer (track FMU `layer = 2`, seed Table 2): M_oc = {OCL_TABLE2.mass:g} kg, "
-              f"K_oc = {OCL_TABLE2.stiffness:.6g} N/m, C_oc = {OCL_TABLE2.damping:.6g} N s/m "
-              "(the seed prints \"21,830\" kN s/m, read with the decimal comma as 21.83 kN s/m).", ""]
-    snap = res.out_dir / "fmus" / "track.fmu"
-    try:
-        d = _track_defaults(snap)
-    except Exception:  # noqa: BLE001
-        d = {}
-    names = ["EI_r", "m_r", "xi_r", "d", "M_s", "K_p", "C_p", "M_b", "K_b", "C_b", "K_w", "C_w", "M_oc", "K_oc",
-             "C_oc", "K_g", "C_g", "n_modes_rail", "n_modes_subballast", "max_internal_step"]
-    common = res.cases[0].track_parameters
-    if d:
-        lines += ["Other track parameters (track FMU defaults = seed Table 2, unless the study sets them):", "",
-                  "| parameter | value |", "|---|---|"]
-        lines += [f"| `{n}` | {common.get(n, d.get(n))} |" for n in names if n in d]
-        lines.append("")
+              "2 Hz only).", ""]
+    if oc:
+        lines += [f"Over-compacted layer (track FMU `layer = 2`, seed Table 2), as the OCL runs used it: "
+                  f"M_oc = {oc['M_oc']} kg, K_oc = {oc['K_oc']} N/m, C_oc = {oc['C_oc']} N s/m "
+                  "(the seed prints \"21,830\" kN s/m, read with the decimal comma as 21.83 kN s/m).", ""]
+    names = ["EI_r", "m_r", "xi_r", "d", "M_s", "K_p", "C_p", "M_b", "K_b", "C_b", "K_w", "C_w", "K_g", "C_g",
+             "n_modes_rail", "n_modes_subballast", "max_internal_step"]
+    lines += ["Other track parameters as the runs used them (FMU defaults = seed Table 2 unless the study or "
+              "the scenario sets them):", "", "| parameter | value |", "|---|---|"]
+    lines += [f"| `{n}` | {_cell(setting_text(std.get('track.' + n)))} |" for n in names]
+    lines.append("")
     return lines
 
 
@@ -351,22 +444,43 @@ def _results_section(res) -> list[str]:
 
 def _comparison_table(comps) -> list[str]:
     yn = {True: "yes", False: "no", None: "–"}
-    lines = ["| comparison | value | ± 2 SE | band | pass | resolved | robust |", "|---|---|---|---|---|---|---|"]
+    lines = ["| comparison | value | ± 2 SE | numerical error | margin to the band | band | pass | resolved | robust |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for k in comps:
         two_se = "–" if not math.isfinite(k.se) else f"{200 * k.se:.2f} %"
-        lines.append(f"| {_cell(k.label)} | {_pct(k.value, 2)} | {two_se} | {_band(k)} | "
+        num = "–" if not math.isfinite(k.num_err) else f"{100 * k.num_err:.2f} %"
+        mar = "–" if not math.isfinite(k.margin) else f"{100 * k.margin:.2f} %"
+        lines.append(f"| {_cell(k.label)} | {_pct(k.value, 2)} | {two_se} | {num} | {mar} | {_band(k)} | "
                      f"{yn[k.passed] if k.available else 'n/a'} | {yn[k.resolved]} | {yn[k.robust]} |")
     return lines
 
 
+WHY_ABSOLUTE = (
+    "The paper's own quantity is the **absolute** one: its eqs. 7 and 8 carry the gravity terms "
+    "M_s g and M_b g on their right-hand sides, so the sleeper and ballast displacements (and with "
+    "them the force K_g W on the subgrade) are measured from the unloaded track and include the "
+    "weight of the sleepers, the ballast blocks and a lumped layer (the OCL, a mass like M_b), "
+    "while eq. 9 for the asphalt beam has no gravity term: the beam (and the rail, eq. 1) is "
+    "weightless in the paper's model.")
+
+
 def _claims_section(res) -> list[str]:
+    reading = res.claims_reading
+    if reading == HEADLINE_READING:
+        why = WHY_ABSOLUTE
+    else:
+        why = (f"The runs do not provide the absolute reading (no `readings` block in their summaries), so "
+               f"the claims are judged **train-induced** here; the paper's own quantity would be the absolute "
+               f"one (§6). " + WHY_ABSOLUTE)
     lines = [REPORT_SECTIONS[4], "",
+             f"**Verdicts under the {reading.replace('_', '-')} reading** ({READINGS[reading]}). {why}", "",
              "Each claim is judged on the means over realisations (relative differences of means; bands "
              "inclusive). Monte Carlo: with common random numbers the standard error of a difference is "
              "SE = std(x_r − y_r)/√n / mean(y) from the per-realisation paired differences; \"resolved\" "
-             "means |difference| > 2 SE, \"robust\" means the pass/fail decision holds over ± 2 SE. "
-             "Nothing was tuned to make a claim pass.", "",
-             "| claim | the paper says | criterion | measured | Monte Carlo spread | result |",
+             "means |difference| > 2 SE. Numerical error: the same difference on the refined runs minus on "
+             "the standard runs of realisation 0 (§8). \"Robust\" means the margin of the value to the band's "
+             "nearest edge exceeds both 2 SE and the numerical error. Nothing was tuned to make a claim pass.", "",
+             "| claim | the paper says | criterion | measured | errors | result |",
              "|---|---|---|---|---|---|"]
     for c in res.claims:
         part = " (partial: " f"{len(c.available)}/{c.expected} comparisons)" if c.partial and c.available else ""
@@ -374,8 +488,8 @@ def _claims_section(res) -> list[str]:
                      f"{_cell(_mc(c))} | **{c.status}**{part} |")
     lines.append("")
     failed = [c for c in res.claims if c.status == "FAIL"]
-    if failed:
-        lines += ["**Claims the model does not reproduce with the documented defaults, and what drives them:**", ""]
+    if failed and reading == "train_induced":
+        lines += ["**Claims the model does not reproduce in this reading, and what drives them:**", ""]
         lines += [f"- ({c.key}) {CLAIM_DRIVERS[c.key]}" for c in failed]
         lines.append("")
     for c in res.claims:
@@ -385,23 +499,172 @@ def _claims_section(res) -> list[str]:
             pos = sum(k.value > 0 for k in av)
             what = {"b": "asphalt lower than OCL", "c": "DAR1.5 larger than HMA-RFI", "d": "OCL larger"}[c.key]
             lines += [f"Direction ({what}): {pos} of {len(av)} comparisons.", ""]
-    share = res.irregularity_share
-    lines += ["Secondary reading of claim (b) — **not the criterion**, shown because the seed's \"dynamic "
-              "force\" may mean the part of the force the track irregularity adds: reduction "
-              "1 − (F_asphalt − F_asphalt,smooth)/(F_OCL − F_OCL,smooth), with F_smooth from the "
-              "smooth-track baseline runs, same band:", ""]
-    if share:
-        st = "PASS" if all(k.passed for k in share) else "FAIL"
-        lines += _comparison_table(share) + ["", f"Under this reading claim (b) would be **{st}**; the claim "
-                                             "table above keeps the stated criterion (total force).", ""]
+    return lines
+
+
+def _compact(claim) -> str:
+    av = claim.available
+    if not av:
+        return "–"
+    vals = [100 * k.value for k in av]
+    if claim.key == "a":
+        return f"max \\|Δ\\| {max(abs(v) for v in vals):.1f} %"
+    word = "reduction " if claim.key == "b" else ""
+    return f"{word}{min(vals):+.2f} … {max(vals):+.2f} %"
+
+
+def readings_cells(readings: dict) -> dict:
+    """{reading: {claim key: cell text}} for the readings table (from live results)."""
+    out = {}
+    for name, r in readings.items():
+        if not r["available"]:
+            out[name] = {k: "unavailable" for k in CLAIM_TEXT}
+            continue
+        out[name] = {c.key: f"**{c.status}** ({_compact(c)})" for c in r["claims"]}
+    return out
+
+
+def _readings_section(res) -> list[str]:
+    rd = res.readings
+    cells = readings_cells(rd)
+    names = list(READINGS)
+    lines = [REPORT_SECTIONS[5], "",
+             "Every claim judged under every reading, with the same bands. Readings: "
+             + "; ".join(f"**{n.replace('_', '-')}** = {READINGS[n]}" for n in names) + ". "
+             "The accelerations (claim d) and the contact force are the same under every gravity reading "
+             "(absolute, absolute with the beam, train-induced): gravity is a constant load and changes "
+             "no acceleration; only the irregularity share changes them.", "",
+             "| claim | " + " | ".join(n.replace("_", "-") + (" (headline)" if n == HEADLINE_READING else "")
+                                     for n in names) + " |",
+             "|---|" + "---|" * len(names)]
+    for key in CLAIM_TEXT:
+        lines.append(f"| ({key}) | " + " | ".join(cells[n][key] for n in names) + " |")
+    hold = {True: "**yes**", False: "no", None: "–"}
+    lines.append("| all four hold | " + " | ".join(
+        hold[rd[n]["all_hold"]] if rd[n]["available"] else "unavailable" for n in names) + " |")
+    lines.append("")
+    unavailable = [n for n in names if not rd[n]["available"]]
+    ok = [n for n in names if rd[n]["all_hold"]]
+    if ok:
+        lines.append("All four of the paper's statements hold together under: **"
+                     + ", ".join(n.replace("_", "-") for n in ok) + "**.")
     else:
-        lines += ["Not available: no smooth-track baseline runs (the quick study skips them; the full study "
-                  "runs them).", ""]
+        lines.append("No available reading makes all four of the paper's statements hold together.")
+    if unavailable:
+        why = {"irregularity_share": "no smooth-track baseline runs (the quick study skips them)"}
+        lines.append(" Unavailable: " + "; ".join(
+            f"{n.replace('_', '-')} ({why.get(n, 'the runs’ summaries have no readings block from the track FMU')})"
+            for n in unavailable) + ".")
+    lines += ["", "Numerical errors are estimated for the gravity readings only (there are no refined "
+              "smooth-track runs), so the irregularity-share comparisons are never marked robust.", ""]
+    return lines
+
+
+def _kn(x):
+    return _fmt(x * 1e-3)
+
+
+def _decomposition_section(res) -> list[str]:
+    dec = res.decomposition
+    sw = res.self_weight_estimate
+    lines = [REPORT_SECTIONS[6], ""]
+    have = any(math.isfinite(v["max_subgrade_force"]["self_weight"]) for v in dec.values())
+    if have:
+        lines += ["Per case (means over the realisations): the absolute maximum (eqs. 7–9) = self-weight share "
+                  "+ quasi-static train share (the static wheel loads moved along the track, from the "
+                  "self-weight equilibrium) + dynamic share (the rest); the beam's own weight adds the last "
+                  "column but one.", ""]
+        for m in DEFLECTION_FORCE:
+            unit, f = ("kN", 1e-3) if m == "max_subgrade_force" else ("mm", 1e3)
+            lines += [f"**{METRICS[m][0]} [{unit}]**", "",
+                      "| case | total (absolute) | self-weight | quasi-static | dynamic | beam weight | total with beam |",
+                      "|---|---|---|---|---|---|---|"]
+            for c in res.cases:
+                d = dec[c.name][m]
+                lines.append(f"| {c.label} | " + " | ".join(_fmt(d[k] * f) for k in (
+                    "total", "self_weight", "quasi_static", "dynamic", "beam_weight", "total_with_beam")) + " |")
+            lines.append("")
+    else:
+        lines += ["Not available from these runs: their summaries have no `self_weight`, `beam_weight` and "
+                  "`quasi_static` blocks (the track FMU's gravity reference outputs), so the decomposition "
+                  "cannot be measured. The estimate below uses the runs' own parameters.", ""]
+    ocl = next((c for c in res.cases if c.is_reference), None)
+    asph = [c for c in res.cases if not c.is_reference and c.name in sw]
+    if ocl is not None and ocl.name in sw and asph:
+        o = sw[ocl.name]
+        a0 = sw[asph[0].name]
+        wb = [sw[c.name]["with_beam"] - sw[c.name]["eqs_7_9"] for c in asph]
+        lines += ["**Mechanism.** Self-weight force on the subgrade per sleeper, from the runs' parameters "
+                  f"(g = {o['g']:g} m/s²): OCL g (M_s + M_b + M_oc) = {o['g']:g} × ({o['M_s']:g} + {o['M_b']:g} + "
+                  f"{o['M_oc']:g}) kg = {_kn(o['eqs_7_9'])} kN; asphalt g (M_s + M_b) = {o['g']:g} × "
+                  f"({a0['M_s']:g} + {a0['M_b']:g}) kg = {_kn(a0['eqs_7_9'])} kN (beam weightless, eq. 9); the "
+                  f"beam's own weight g m_sb d adds {_kn(min(wb))}–{_kn(max(wb))} kN. "]
+        f_train = {c.name: res.stats[c.name]["max_subgrade_force"].mean for c in [ocl] + asph}
+        if all(math.isfinite(v) for v in f_train.values()):
+            red_t = [1 - f_train[c.name] / f_train[ocl.name] for c in asph]
+            if have:
+                tot = {c.name: dec[c.name]["max_subgrade_force"]["total"] for c in [ocl] + asph}
+                src = "measured absolute maxima"
+            else:
+                tot = {c.name: f_train[c.name] + sw[c.name]["eqs_7_9"] for c in [ocl] + asph}
+                src = "estimate: self-weight per sleeper + the train-induced max, not a measurement"
+            red_a = [1 - tot[c.name] / tot[ocl.name] for c in asph]
+            wshare = [(sw[ocl.name]["eqs_7_9"] - sw[c.name]["eqs_7_9"]) / (tot[ocl.name] - tot[c.name])
+                      for c in asph if tot[ocl.name] != tot[c.name]]
+            lines[-1] += (f"The train-induced max subgrade force is {_kn(min(f_train[c.name] for c in asph))}–"
+                          f"{_kn(max(f_train[c.name] for c in asph))} kN with asphalt and {_kn(f_train[ocl.name])} kN "
+                          f"with the OCL: load spreading by the beam lowers it by only "
+                          f"{100 * min(red_t):.1f}–{100 * max(red_t):.1f} %. In the absolute reading ({src}) the "
+                          f"reduction is {100 * min(red_a):.1f}–{100 * max(red_a):.1f} %"
+                          + (f", of which the weight of the layers (the OCL's M_oc g per sleeper) gives "
+                             f"{100 * min(wshare):.0f}–{100 * max(wshare):.0f} %" if wshare else "")
+                          + ". " + ("So the reduction comes mostly from the weight of the lumped layer, which the "
+                                    "paper's eq. 8 carries and its eq. 9 (the beam) does not, not from load spreading."
+                                    if wshare and min(wshare) > 0.5 else
+                                    "So the reduction comes mostly from the train-induced force, i.e. from load "
+                                    "spreading, not from the weight of the layers." if wshare and max(wshare) < 0.5
+                                    else "Weight and load spreading contribute comparably."))
+        lines.append("")
+    return lines
+
+
+def _numerical_section(res) -> list[str]:
+    lines = [REPORT_SECTIONS[7], ""]
+    refined = [r for r in res.rows if r.get("variant") == "refined"]
+    if not res.settings.refined:
+        return lines + ["Refined runs were **skipped** (quick mode, or `StudySettings.refined = False`): no "
+                        "numerical-error estimate, and no comparison is judged robust. The full study "
+                        "(`railtrack study`) runs one refined run per case.", ""]
+    done = [r for r in refined if r["status"] == "completed"]
+    ref = res.run_settings["refined"]
+    lines += [f"One refined run per case: realisation 0 at {res.settings.refine_step_factor:g} × the "
+              f"communication step and {res.settings.refine_modes_factor} × the rail and sub-ballast modes "
+              f"(as run: step {setting_text(ref.get('step'))} s, K = {setting_text(ref.get('track.n_modes_rail'))}, "
+              f"K̃ = {setting_text(ref.get('track.n_modes_subballast'))}, track max_internal_step "
+              f"{setting_text(ref.get('track.max_internal_step'))} s); {len(done)}/{len(refined)} completed. "
+              "Numerical error e = |f_refined − f_standard| of realisation 0; for a second-order scheme refined "
+              "by r = 2 this equals Roache's two-grid grid convergence index with safety factor 3, "
+              "GCI = 3 |Δ| / (r² − 1) (Roache 1994; ASME V&V 20-2009; `docs/references.md`). Beside it the "
+              "Monte Carlo standard error of the mean, SE = std/√R. Cells: e / SE, relative to the value "
+              f"[%] ({res.claims_reading.replace('_', '-')} reading).", ""]
+    ne = res.numerical_errors
+    names = [c.name for c in res.cases]
+    lines += ["| metric | " + " | ".join(c.label for c in res.cases) + " |", "|---|" + "---|" * len(names)]
+
+    def cell(d):
+        e = "–" if not math.isfinite(d["num_rel"]) else f"{100 * d['num_rel']:.2f}"
+        se = "–" if not math.isfinite(d["se_rel"]) else f"{100 * d['se_rel']:.2f}"
+        return f"{e} / {se}"
+
+    for m in METRICS:
+        lines.append(f"| {_cell(METRICS[m][0])} | " + " | ".join(cell(ne[n][m]) for n in names) + " |")
+    lines += ["", "For the claims the numerical error of each comparison is the comparison's own value on the "
+              "refined runs minus on the standard runs (errors common to both cases cancel), see §5.", ""]
     return lines
 
 
 def _caveats_section(res) -> list[str]:
-    return [REPORT_SECTIONS[5], "",
+    return [REPORT_SECTIONS[8], "",
             "- The asphalt master-curve, shift and phase-angle parameters of HMA-RFI and DAR1.5 are "
             "**ASSUMPTIONS**: Figure 4 of the seed (the four-point-bending isotherms) is not available, "
             "so |E*| and φ at 10/17/25 °C and 2 Hz are chosen values inside textbook ranges, not the "
@@ -413,9 +676,10 @@ def _caveats_section(res) -> list[str]:
             "by f/2 Hz.",
             "- The OCL uses the seed's Table 2 values, which the pyramid model does not reproduce "
             "(`docs/materials.md` §8); C_oc is read as 21.83 kN s/m.",
-            "- The ALn 668 masses and suspension are **assumptions** ([ref] §2); one rail, half the vehicle.",
-            "- Maxima are over the evaluation zone only; displacements are from the static equilibrium "
-            "under self-weight, so they include the vehicle's static deflection.",
+            "- The ALn 668 masses and suspension are **assumptions** (not published); one rail, half the vehicle.",
+            "- Maxima are over the evaluation zone only. The train-induced reading measures displacements from "
+            "the static equilibrium under self-weight (so it includes the vehicle's static deflection); the "
+            "absolute readings add the self-weight share (§6–7).",
             f"- R = {res.settings.realizations} realisation(s): "
             + ("no Monte Carlo spread can be estimated; run the full study (R = 5) for error bars."
                if res.settings.realizations < 2 else "the spread estimate from so few realisations is itself "
@@ -425,14 +689,15 @@ def _caveats_section(res) -> list[str]:
 
 def _runs_section(res) -> list[str]:
     bad = res.failed_rows
-    lines = [REPORT_SECTIONS[6], "",
+    lines = [REPORT_SECTIONS[9], "",
              f"{len(res.rows)} runs, {len(res.rows) - len(bad)} completed, {len(bad)} failed or not started. "
              "Each run's `summary.json` (and `series.csv`) is in `runs/<case>_r<k>/` (smooth-track baseline: "
-             "`runs/<case>_smooth/`, realization -1 in `runs.csv`); all runs in `runs.csv`.", ""]
+             "`runs/<case>_smooth/`, realization -1 in `runs.csv`; refined runs: `runs/<case>_r0_refined/`, "
+             "variant `refined`); all runs in `runs.csv`.", ""]
     if bad:
         lines += ["| run | status | reason |", "|---|---|---|"]
-        lines += [f"| {run_label(r['case'], r['realization'] if r['realization'] is not None else 0)} | {r['status']} | {str(r['reason']).replace('|', '/')[:300]} |"
-                  for r in bad]
+        lines += [f"| {run_label(r['case'], r['realization'] if r['realization'] is not None else 0, r.get('variant', 'standard'))} "
+                  f"| {r['status']} | {str(r['reason']).replace('|', '/')[:300]} |" for r in bad]
         lines.append("")
     walls = [r["wall_time"] for r in res.rows if math.isfinite(r["wall_time"])]
     if walls:
@@ -441,11 +706,13 @@ def _runs_section(res) -> list[str]:
 
 
 def write_report(res, path: Path) -> Path:
-    """report.md: scenario, inputs, tables, figures (relative links), claims, caveats, runs."""
+    """report.md: scenario, inputs, tables, figures (relative links), claims, readings,
+    decomposition, errors, caveats, runs."""
     lines = ["# Study: asphalt sub-ballast (HMA-RFI, DAR1.5) vs over-compacted layer", "",
-             "The seed paper's numerical study (sections 5–7, Figures 6–7) run as a co-simulation of the "
-             "track and ALn 668 FMUs. [seed] = the seed paper, [ref] = `shared/reference-data.md`. "
-             "How it is run and judged: `docs/study.md`.", ""]
+             "The numerical study (sections 5–7, Figures 6–7) of *A Dynamic Model of Ballasted Rail Track "
+             "with Bituminous Sub-Ballast Layer* run as a co-simulation of the track and ALn 668 FMUs. "
+             "[seed] = that paper; other sources: `docs/references.md`. How it is run and judged: "
+             "`docs/study.md`.", ""]
     lines += _scenario_section(res)
     lines += _inputs_section(res)
     lines += _results_section(res)
@@ -454,8 +721,195 @@ def write_report(res, path: Path) -> Path:
               "![Max force on top of the subgrade (seed Figure 6d)](figure6d_subgrade_force.png)", "",
               "![Max |acceleration| per element (seed Figure 7)](figure7_accelerations.png)", ""]
     lines += _claims_section(res)
+    lines += _readings_section(res)
+    lines += _decomposition_section(res)
+    lines += _numerical_section(res)
     lines += _caveats_section(res)
     lines += _runs_section(res)
     path = Path(path)
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
+
+
+# --------------------------------------------------------------------------- generated doc blocks
+
+DOC_BLOCKS = {
+    "refresh_docs:readme-study": "README.md",
+    "refresh_docs:study-timing": "docs/study.md",
+    "refresh_docs:study-settings": "docs/study.md",
+    "refresh_docs:study-claims": "docs/study.md",
+    "refresh_docs:study-readings": "docs/study.md",
+    "refresh_docs:study-decomposition": "docs/study.md",
+    "refresh_docs:study-errors": "docs/study.md",
+}
+"""Generated block tag -> the file (relative to the repository) that holds it."""
+
+_DIGEST_SETTINGS = ("scheme", "step", "speed", "simulated_time", "track.n_sleepers", "track.d",
+                    "track.n_modes_rail", "track.n_modes_subballast", "track.max_internal_step",
+                    "vehicle.max_internal_step", "irregularity.track_class", "irregularity.seed",
+                    "fmu.track", "fmu.vehicle")
+
+
+def doc_digest(data: dict | None) -> dict | None:
+    """The part of a study.json (or of a digest) the generated doc blocks use."""
+    if data is None:
+        return None
+    rs = data.get("run_settings") or {}
+    return {
+        "mode": data.get("mode"), "wall_time": data.get("wall_time"), "workers": data.get("workers"),
+        "n_runs": data.get("n_runs"), "n_completed": data.get("n_completed"),
+        "realizations": (data.get("requested_settings") or {}).get("realizations", data.get("realizations")),
+        "run_settings": {v: {k: g for k, g in (rs.get(v) or {}).items() if k in _DIGEST_SETTINGS}
+                         for v in ("standard", "refined")},
+        "cases": [{"name": c["name"], "label": c["label"]} for c in data.get("cases") or []],
+        "claims_reading": data.get("claims_reading"),
+        "readings": {n: {"available": r.get("available"), "all_claims_hold": r.get("all_claims_hold"),
+                         "claims": [{"key": c["key"], "status": c["status"],
+                                     "comparisons": [{k: x.get(k) for k in ("label", "value", "se", "num_err", "robust")}
+                                                     for x in c["comparisons"]]} for c in r.get("claims") or []]}
+                     for n, r in (data.get("readings") or {}).items()},
+        "refined_runs": data.get("refined_runs"),
+        "numerical_error": data.get("numerical_error"),
+        "decomposition": {c: {"max_subgrade_force": d.get("max_subgrade_force")}
+                          for c, d in (data.get("decomposition") or {}).items()},
+        "self_weight_estimate": data.get("self_weight_estimate"),
+    }
+
+
+def _f(x) -> float:
+    return float("nan") if x is None else float(x)
+
+
+def _compact_json(key: str, comps: list[dict]) -> str:
+    vals = [100 * _f(c["value"]) for c in comps if c.get("value") is not None]
+    if not vals:
+        return "–"
+    if key == "a":
+        return f"max \\|Δ\\| {max(abs(v) for v in vals):.1f} %"
+    return ("reductions " if key == "b" else "") + f"{min(vals):+.2f} to {max(vals):+.2f} %"
+
+
+def _cmd(mode: str | None) -> str:
+    return "`railtrack study --quick`" if mode == "quick" else "`railtrack study`" if mode == "full" else \
+        f"`railtrack study` ({mode})"
+
+
+def _source_line(*data) -> str:
+    parts = []
+    for d in data:
+        if d is None:
+            continue
+        guid = setting_text((d["run_settings"]["standard"] or {}).get("fmu.track"))
+        parts.append(f"{_cmd(d['mode'])} (R = {d['realizations']}, track FMU GUID {guid})")
+    return ("_Generated by `python bench/refresh_docs.py` from " + " and ".join(parts)
+            + "; do not edit by hand._")
+
+
+def _claims_cells(d: dict | None, reading: str) -> dict:
+    if d is None:
+        return {k: "not run" for k in CLAIM_TEXT}
+    r = (d.get("readings") or {}).get(reading) or {}
+    if not r.get("available"):
+        return {k: "unavailable" for k in CLAIM_TEXT}
+    return {c["key"]: f"**{c['status']}** ({_compact_json(c['key'], c['comparisons'])})" for c in r["claims"]}
+
+
+def doc_blocks(quick: dict | None, full: dict | None) -> dict[str, str]:
+    """{tag: markdown} of every generated block of :data:`DOC_BLOCKS`, from the study.json
+    (or :func:`doc_digest`) of a quick and a full study (either may be None). Deterministic."""
+    q, f = doc_digest(quick), doc_digest(full)
+    main = f or q
+    src = _source_line(q, f)
+    out = {}
+    reading = (main or {}).get("claims_reading") or HEADLINE_READING
+    rname = reading.replace("_", "-")
+
+    # README: the claims outcome under the paper's own quantity, and timings
+    cells = _claims_cells(main, reading)
+    hold = [n.replace("_", "-") for n, r in ((main or {}).get("readings") or {}).items() if r.get("all_claims_hold")]
+    timing = []
+    for d in (q, f):
+        if d is not None:
+            timing.append(f"{_cmd(d['mode'])}: {d['n_runs']} runs in {_f(d['wall_time']):.0f} s on {d['workers']} "
+                          f"worker processes")
+    out["refresh_docs:readme-study"] = "\n".join([
+        src, "",
+        f"Under the paper's own quantity ({rname} reading"
+        + (": eqs. 7–9, sleepers, ballast blocks and the lumped layer carry their weight, the asphalt beam is "
+           "weightless" if reading == "absolute" else "") + f"; {_cmd(main['mode']) if main else '–'}): "
+        + "; ".join(f"({k}) {CLAIM_TEXT[k][0]}: {cells[k]}" for k in CLAIM_TEXT) + ". "
+        + ("All four hold together under the " + ", ".join(hold) + " reading(s)." if hold
+           else "No reading makes all four hold together.")
+        + " Every claim under every reading, the decomposition of the subgrade force and the "
+          "numerical errors: `docs/study.md` §5.",
+        "", "Timings (this machine, 2 cores): " + "; ".join(timing) + ".", ""])
+
+    out["refresh_docs:study-timing"] = "\n".join([src, "", "| study | runs | completed | wall time [s] | workers |",
+                                                   "|---|---|---|---|---|"] + [
+        f"| {_cmd(d['mode'])} | {d['n_runs']} | {d['n_completed']} | {_f(d['wall_time']):.1f} | {d['workers']} |"
+        for d in (q, f) if d is not None] + [""])
+
+    keys = [("scheme", "coupling scheme", ""), ("step", "communication step", "s"),
+            ("track.max_internal_step", "track internal step (max_internal_step)", "s"),
+            ("vehicle.max_internal_step", "vehicle internal step (max_internal_step)", "s"),
+            ("track.n_modes_rail", "rail modes K", ""), ("track.n_modes_subballast", "sub-ballast modes K̃", ""),
+            ("track.n_sleepers", "sleepers N", ""), ("track.d", "sleeper spacing d", "m"),
+            ("simulated_time", "end time", "s"), ("speed", "speed", "m/s"),
+            ("irregularity.track_class", "FRA class", ""), ("irregularity.seed", "irregularity seed", "")]
+    cols = [("quick", q, "standard"), ("full", f, "standard"), ("full, refined runs", f, "refined")]
+    cols = [c for c in cols if c[1] is not None]
+    lines = [src, "", "As read from the runs' `summary.json` (`effective` block):", "",
+             "| setting | " + " | ".join(c[0] for c in cols) + " |", "|---|" + "---|" * len(cols)]
+    for k, label, unit in keys:
+        lines.append(f"| {label}{' [' + unit + ']' if unit else ''} | " + " | ".join(
+            _cell(setting_text((d["run_settings"].get(v) or {}).get(k), max_runs=2)) if (d["run_settings"].get(v) or {})
+            else "– (not run)" for _, d, v in cols) + " |")
+    out["refresh_docs:study-settings"] = "\n".join(lines + [""])
+
+    qc, fc = _claims_cells(q, reading), _claims_cells(f, reading)
+    lines = [src, "", f"Claims under the **{rname}** reading (the paper's own quantity, §4):", "",
+             "| claim | quick | full |", "|---|---|---|"]
+    lines += [f"| ({k}) {CLAIM_TEXT[k][0]} | {qc[k]} | {fc[k]} |" for k in CLAIM_TEXT]
+    out["refresh_docs:study-claims"] = "\n".join(lines + [""])
+
+    names = list(READINGS)
+    rd = (main or {}).get("readings") or {}
+    lines = [src, "", "| claim | " + " | ".join(n.replace("_", "-") for n in names) + " |", "|---|" + "---|" * len(names)]
+    for k in CLAIM_TEXT:
+        lines.append(f"| ({k}) | " + " | ".join(_claims_cells(main, n)[k] for n in names) + " |")
+    yn = {True: "**yes**", False: "no", None: "–"}
+    lines.append("| all four hold | " + " | ".join(
+        yn[rd.get(n, {}).get("all_claims_hold")] if rd.get(n, {}).get("available") else "unavailable" for n in names) + " |")
+    out["refresh_docs:study-readings"] = "\n".join(lines + [""])
+
+    dec = (main or {}).get("decomposition") or {}
+    sw = (main or {}).get("self_weight_estimate") or {}
+    lines = [src, "", "Max force on top of the subgrade [kN], means over the realisations: total (absolute, "
+             "eqs. 7–9) = self-weight + quasi-static + dynamic; the beam's own weight is extra.", "",
+             "| case | total (absolute) | self-weight | quasi-static | dynamic | beam weight | total with beam | "
+             "g (M_s + M_b [+ M_oc]) from the parameters |", "|---|---|---|---|---|---|---|---|"]
+    for c in (main or {}).get("cases") or []:
+        d = (dec.get(c["name"]) or {}).get("max_subgrade_force") or {}
+        lines.append(f"| {c['label']} | " + " | ".join(_fmt(_f(d.get(k)) * 1e-3) for k in (
+            "total", "self_weight", "quasi_static", "dynamic", "beam_weight", "total_with_beam"))
+            + f" | {_fmt(_f((sw.get(c['name']) or {}).get('eqs_7_9')) * 1e-3)} |")
+    out["refresh_docs:study-decomposition"] = "\n".join(lines + [""])
+
+    ne = ((f or {}).get("numerical_error") or {}).get("per_case") or {}
+    rr = (f or {}).get("refined_runs") or {}
+    lines = [src, ""]
+    if not ne or not rr.get("n_completed"):
+        lines.append("No refined runs in the studies above (the quick study skips them).")
+    else:
+        lines += [f"Largest over the {len(ne)} cases, relative to the value [%]: numerical error e = |refined − "
+                  f"standard| (realisation 0, {_f(rr.get('step_factor')):g} × step, {rr.get('modes_factor')} × modes) "
+                  "and the Monte Carlo standard error of the mean SE = std/√R.", "",
+                  "| metric | numerical error e [%] | Monte Carlo SE [%] |", "|---|---|---|"]
+        for m in METRICS:
+            e = [_f((ne[c].get(m) or {}).get("num_rel")) for c in ne]
+            se = [_f((ne[c].get(m) or {}).get("se_rel")) for c in ne]
+            e, se = [x for x in e if math.isfinite(x)], [x for x in se if math.isfinite(x)]
+            lines.append(f"| {_cell(METRICS[m][0])} | {100 * max(e):.2f} | " if e else f"| {_cell(METRICS[m][0])} | – | ")
+            lines[-1] += (f"{100 * max(se):.2f} |" if se else "– |")
+    out["refresh_docs:study-errors"] = "\n".join(lines + [""])
+    return out

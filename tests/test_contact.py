@@ -1,4 +1,4 @@
-"""Tests of orchestrator.contact against closed forms and the values in reference-data.md §3."""
+"""Tests of orchestrator.contact against closed forms and check values of Sun & Dhanasekar's 2002 formula."""
 
 import math
 
@@ -7,9 +7,9 @@ import pytest
 
 from orchestrator.contact import ContactMonitor, HertzContact, hertz_coefficient
 
-# reference-data.md §3 (Sun & Dhanasekar 2002), quoted values and their rounding
+# check values computed from Sun & Dhanasekar 2002 (G = 3.86 R^-0.115 1e-8), quoted with their rounding
 R_WHEEL = 0.46  # m (920 mm ALn 668 wheel)
-W_STATIC = 45.4e3  # N, static wheel load (reference §2)
+W_STATIC = 45.4e3  # N, static wheel load (37 000 kg x 9.81 / 8, ALn 668 empty)
 
 
 def half_unit(value, digits):

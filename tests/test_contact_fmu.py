@@ -1,7 +1,8 @@
 """The contact FMU (fmu_contact) built and driven with fmpy: Hertz law on a grid of inputs,
-separation, irregularity equal to orchestrator.irregularity's profile, direct feedthrough
-(declared and behaving), the static-start hold, errors, FMU state, README table; and the
-FMI checkers (fmpy.validation, FMU Manipulation Toolbox) on every FMU of the project.
+separation, irregularity equal to orchestrator.irregularity's profile, the force rate against
+a finite difference of the force along trajectories, direct feedthrough (declared and
+behaving), the static-start hold, errors, FMU state, README table; and the FMI checkers
+(fmpy.validation, FMU Manipulation Toolbox) on every FMU of the project.
 """
 from __future__ import annotations
 
@@ -76,6 +77,10 @@ def test_model_description_matches_the_table_and_declares_feedthrough(contact_fm
     for u in md.outputs:
         assert u.dependenciesKind == ["dependent"] * len(u.dependencies or [])
     assert deps["contact[2].force"] == ["contact[2].wheel_displacement", "contact[2].rail_displacement", "contact[2].x"]
+    assert deps["contact[2].force_rate"] == ["contact[2].wheel_displacement", "contact[2].rail_displacement",
+                                             "contact[2].x", "contact[2].wheel_velocity", "contact[2].rail_velocity",
+                                             "contact[2].rail_slope"]
+    assert by_name["contact[1].force_rate"].unit == "N/s" and by_name["speed"].unit == "m/s"
     assert deps["hertz_coefficient"] == []
 
 
@@ -128,6 +133,91 @@ def test_outputs_follow_the_inputs_without_a_step(contact_fmu, contact_dir):
         assert h.get("contact[1].force")[0] == pytest.approx(float(law.force(1e-3, 0.9e-3, 0.0)), rel=1e-14)
         h.slave.doStep(0.0, 1e-4)  # inputs held: outputs unchanged by the step
         assert h.get("contact[1].force")[0] == pytest.approx(float(law.force(1e-3, 0.9e-3, 0.0)), rel=1e-14)
+    finally:
+        h.close()
+
+
+# ------------------------------------------------------------------ force rate
+V = 25.0  # m/s
+
+
+def _trajectory(t, j):
+    """Smooth test trajectory of contact j at time t [s]: z_w, v_w, z_r, v_r [m, m/s], x [m],
+    s_r [-]; the rail field z_r(x, t) varies in time and along the track, v_r = dz_r/dt at a
+    fixed x and s_r = dz_r/dx."""
+    x = 10.0 + 3.0 * j + V * t
+    zw = 1.0e-3 + 2.0e-4 * np.sin(2 * np.pi * 30.0 * t + j)
+    vw = 2.0e-4 * 2 * np.pi * 30.0 * np.cos(2 * np.pi * 30.0 * t + j)
+    zr = 0.9e-3 + 1.0e-4 * np.sin(2 * np.pi * 45.0 * t + 0.3 * j) + 5.0e-5 * np.sin(2 * np.pi * x / 7.0)
+    vr = 1.0e-4 * 2 * np.pi * 45.0 * np.cos(2 * np.pi * 45.0 * t + 0.3 * j)
+    sr = 5.0e-5 * 2 * np.pi / 7.0 * np.cos(2 * np.pi * x / 7.0)
+    return zw, vw, zr, vr, x, sr
+
+
+def _state(h, t):
+    for j in range(1, N + 1):
+        zw, vw, zr, vr, x, sr = _trajectory(t, j)
+        h.set(**_inputs(j, zw, zr, x), **{f"contact[{j}].wheel_velocity": vw, f"contact[{j}].rail_velocity": vr,
+                                          f"contact[{j}].rail_slope": sr})
+    return (np.array(h.get(*[f"contact[{j}].force" for j in range(1, N + 1)])),
+            np.array(h.get(*[f"contact[{j}].force_rate" for j in range(1, N + 1)])))
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("kind", ["fra_ramped", "csv"])
+def test_force_rate_is_the_time_derivative_of_the_force_along_a_trajectory(contact_fmu, contact_dir, kind):
+    """contact[j].force_rate against a central difference of contact[j].force over +-eps
+    along x = x_0 + V t with oscillating wheel and rail (independent of the FMU's formula):
+    FRA class 4 faded in over the trajectory (the ramp's product rule), and the measured
+    profile (sample times kept away from its samples, where the slope of the linear
+    interpolant jumps)."""
+    start = {"speed": V}
+    if kind == "fra_ramped":
+        start.update({"irregularity.kind": 1, "irregularity.track_class": 4, "irregularity.x_max": 39.0,
+                      "irregularity.ramp_start": 14.0, "irregularity.ramp": 4.0})
+        times = np.linspace(0.0, 0.2, 41)
+    else:
+        start.update({"irregularity.kind": 2, "irregularity.x_max": 50.0})
+        grid = MeasuredProfile.from_csv(Path(contact_dir) / "resources" / "irregularity.csv")
+        times = np.array([t for t in np.linspace(0.0, 0.2, 41)
+                          if all(np.min(np.abs(grid.x - _trajectory(t, j)[4])) > 1e-3 for j in range(1, N + 1))])
+        assert times.size > 20
+    eps = 1e-6  # s (V eps = 25 um along the track)
+    h = open_fmu(contact_fmu, contact_dir, start=start)
+    try:
+        rates, fds = [], []
+        for t in times:
+            _, rate = _state(h, t)
+            f_plus, _ = _state(h, t + eps)
+            f_minus, _ = _state(h, t - eps)
+            rates.append(rate)
+            fds.append((f_plus - f_minus) / (2 * eps))
+        rates, fds = np.array(rates), np.array(fds)
+        scale = np.max(np.abs(fds))
+        assert scale > 1e6  # N/s: the test exercises real rates
+        np.testing.assert_allclose(rates, fds, rtol=0, atol=1e-5 * scale)
+        assert h.errors() == []
+    finally:
+        h.close()
+
+
+@pytest.mark.fmu
+def test_force_rate_signs_separation_and_static_hold(contact_fmu, contact_dir):
+    law = HertzContact.from_wheel_radius(0.46)
+    start = {"static_start": True, "speed": V, "contact[1].force_start": 45000.0,
+             "contact[1].wheel_velocity": 0.1, **_inputs(1, 1e-3, 0.95e-3, 5.0)}
+    h = open_fmu(contact_fmu, contact_dir, start=start, init=False)
+    try:
+        assert h.get("contact[1].force", "contact[1].force_rate") == [45000.0, 0.0]  # held: constant force
+        h.slave.exitInitializationMode()
+        h.slave.doStep(0.0, 1e-4)
+        h.set(**{"contact[1].wheel_velocity": 0.1, "contact[1].rail_velocity": 0.02})  # the hold ends
+        k = float(law.stiffness_from_penetration(np.array(5e-5)))
+        assert h.get("contact[1].force_rate")[0] == pytest.approx(k * 0.08, rel=1e-14)  # wheel moving down: > 0
+        h.set(**{"contact[1].rail_velocity": 0.3})
+        assert h.get("contact[1].force_rate")[0] == pytest.approx(-k * 0.2, rel=1e-14)  # rail moving away: < 0
+        h.set(**{"contact[1].wheel_displacement": 0.9e-3})  # separation
+        assert h.get("contact[1].force", "contact[1].force_rate") == [0.0, 0.0]
     finally:
         h.close()
 
@@ -313,6 +403,12 @@ import orchestrator.contact, fmu_common.slave
 print(orchestrator.contact.__file__)
 print(fmu_common.slave.__file__)
 print(res["contact[1].force"][-1])
+# leave without the interpreter's exit handlers: this test is about where the FMU imports its
+# sources from; the crash at process exit of an FMU's embedded-interpreter finaliser inside a
+# Python host is a separate defect (intermittent "corrupted double-linked list" after all output)
+sys.stdout.flush()
+import os
+os._exit(0)
 """
 
 

@@ -1,4 +1,4 @@
-"""Tests of orchestrator.irregularity against closed forms, reference-data.md §4 check values
+"""Tests of orchestrator.irregularity against closed forms, check values computed from Hamid et al.'s PSD
 and statistical laws of the spectral representation."""
 
 import math
@@ -16,7 +16,7 @@ from orchestrator.irregularity import (
     fra_variance,
 )
 
-# reference-data.md §4 (Hamid et al., FRA): constants typed here independently of the code
+# Hamid et al. 1983 (FRA): constants typed here independently of the code
 K = 0.25
 OMEGA_C = 0.8245  # rad/m
 A_V_CM2 = {1: 1.2107, 2: 1.0181, 3: 0.6816, 4: 0.5376, 5: 0.2095, 6: 0.0339}  # cm^2 rad/m

@@ -71,7 +71,7 @@ def test_modulus_units_and_hand_value():
 
 
 def test_hma_preset_in_reference_ranges():
-    """Reference-data section 6 textbook ranges for dense HMA (the presets are assumptions)."""
+    """Textbook ranges for dense HMA (an assumption; the presets are assumptions too)."""
     e = {t: HMA_RFI.modulus(t, 10.0) for t in (10.0, 20.0, 25.0)}
     assert 10e9 <= e[10.0] <= 14e9
     assert 5e9 <= e[20.0] <= 8e9

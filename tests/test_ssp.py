@@ -1,5 +1,7 @@
 """The SSP package (orchestrator.ssp): schema, wiring, parameter sets, static start; runs in
-libcosim and with fmpy compared with orchestrator.run(scheme="jacobi") at the same step.
+libcosim and with fmpy compared with orchestrator.run(scheme="jacobi") at the same step
+(forces held: the force-rate wires left out) and, with the force-rate wires (first-order
+hold), with the orchestrator's implicit scheme.
 
 The comparison case: N = 60 sleepers, ALn 668 at 25 m/s, FRA class 6 *without* fade-in (the
 harsh case of bench/verify_coupling.py: the contact forces dip by 16 % right after the start),
@@ -29,7 +31,9 @@ from orchestrator.ssp import (
     DEFAULT_CASE,
     DEFAULT_SSP_STEP,
     SspCase,
+    StaticStart,
     component_parameter_sets,
+    component_parameters,
     connections,
     export_ssp,
     read_experiment,
@@ -69,6 +73,13 @@ def harsh_ssp(harsh_scenario, tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def orchestrator_jacobi(harsh_scenario):
     r = run(harsh_scenario)
+    assert r.ok, r.summary["reason"]
+    return r.summary
+
+
+@pytest.fixture(scope="module")
+def orchestrator_implicit(harsh_scenario):
+    r = run(harsh_scenario.with_(scheme="implicit", step=None))  # its harsh-case step, 1.5e-4 s
     assert r.ok, r.summary["reason"]
     return r.summary
 
@@ -117,6 +128,15 @@ def test_every_connection_joins_an_output_to_an_input_of_the_fmus(standard_ssp, 
     declared = {(c.name, k.name): k.kind for c in find_components(ssd.system) for k in c.connectors}
     wires = [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections]
     assert sorted(wires) == sorted(connections(N_WHEELS))
+    for j in range(1, N_WHEELS + 1):  # the first-order hold of the forces and the velocities it needs
+        assert ("contact", f"contact[{j}].force_rate", "track", f"load[{j}].force_rate") in wires
+        assert ("contact", f"contact[{j}].force_rate", "vehicle", f"wheel[{j}].force_rate") in wires
+        assert ("vehicle", f"wheel[{j}].velocity", "contact", f"contact[{j}].wheel_velocity") in wires
+        assert ("track", f"load[{j}].velocity", "contact", f"contact[{j}].rail_velocity") in wires
+        assert ("track", f"load[{j}].slope", "contact", f"contact[{j}].rail_slope") in wires
+    assert len(wires) == 11 * N_WHEELS
+    assert {w[1] for w in connections(N_WHEELS, force_rates=False)} == {w[1] for w in wires} - {
+        f"contact[{j}].force_rate" for j in range(1, N_WHEELS + 1)}
     for a, ca, b, cb in wires:
         src, dst = variables[a][ca], variables[b][cb]
         assert (src.causality, dst.causality) == ("output", "input"), (a, ca, b, cb)
@@ -126,6 +146,12 @@ def test_every_connection_joins_an_output_to_an_input_of_the_fmus(standard_ssp, 
     assert len(ends) == len(set(ends))  # one source per input
     for (comp, name), kind in declared.items():
         assert name in variables[comp] and variables[comp][name].causality == kind
+    with zipfile.ZipFile(standard_ssp) as z:
+        root = etree.fromstring(z.read("SystemStructure.ssd"))
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+    rate_unit = root.find(".//ssd:Units/ssc:Unit[@name='N/s']/ssc:BaseUnit", ns)
+    assert dict(rate_unit.attrib) == {"kg": "1", "m": "1", "s": "-3"}
 
 
 @pytest.mark.fmu
@@ -174,6 +200,22 @@ def test_static_start_values_are_the_coupled_equilibrium(standard_ssp):
         assert float(law.force(zw, zr, 0.0)) == pytest.approx(p_static[j - 1], rel=1e-9)
     assert co["irregularity.ramp_start"] == ve["x0"] and co["irregularity.ramp"] == 5.0
     assert co["static_start"] == "true" and tr["start_static"] == "true"
+    # continuous loads: the track moves each load point at the vehicle speed within a step, and
+    # the contact's force rate sees the irregularity passing at that speed
+    for j in range(1, N_WHEELS + 1):
+        assert tr[f"load[{j}].speed"] == ve["speed"] == co["speed"] == 25.0
+        assert co[f"contact[{j}].wheel_velocity"] == co[f"contact[{j}].rail_velocity"] == 0.0
+
+
+def test_unused_load_points_get_no_speed():
+    sc = Scenario(plots=False)
+    start = StaticStart(x0=20.0, speed=25.0, track_length=104.0, end_time=1.0, c_h=1e11,
+                        positions=np.array([20.0, 17.55]), static_forces=np.array([4.5e4, 4.5e4]),
+                        rail_displacement=np.array([1e-3, 1e-3]), irregularity=np.zeros(2),
+                        wheel_displacement=np.array([1.05e-3, 1.05e-3]))
+    track = component_parameters(sc, start, n_loads=4)["track"]
+    assert [track[f"load[{j}].speed"] for j in range(1, 5)] == [25.0, 25.0, 0.0, 0.0]
+    assert [track[f"load[{j}].force"] for j in range(1, 5)] == [4.5e4, 4.5e4, 0.0, 0.0]
 
 
 @pytest.mark.fmu
@@ -190,8 +232,13 @@ def test_the_system_starts_in_the_orchestrators_equilibrium_in_external_masters(
     orch = run(sc)
     series = np.column_stack([orch.series[f"contact_force[{j}]"] for j in range(1, N_WHEELS + 1)])
     assert series[0] == pytest.approx(p_static, rel=1e-12)  # t0: the static loads
-    ext = run_fmpy_master(standard_ssp, stop_time=n * h)
+    ext = run_fmpy_master(standard_ssp, stop_time=n * h, force_rates=False)  # forces held, as in jacobi
     np.testing.assert_allclose(ext.forces, series[1:], rtol=1e-9)
+    foh = run_fmpy_master(standard_ssp, stop_time=n * h)  # the SSP's rate wires: first-order hold
+    # the static start has dP/dt = 0 (no vertical velocity, z_0' = 0 in the fade-in): the first step
+    # is the same; then the two holds drift apart by up to 1e-4 (measured 9.9e-5 after 40 steps)
+    np.testing.assert_allclose(foh.forces[0], series[1], rtol=1e-9)
+    np.testing.assert_allclose(foh.forces, series[1:], rtol=2e-4)
     if importlib.util.find_spec("libcosimpy") is not None:
         lib = run_libcosim(standard_ssp, stop_time=n * h)
         assert lib.forces[0] == pytest.approx(p_static, rel=1e-9)  # P(t0): one-step delay
@@ -201,10 +248,29 @@ def test_the_system_starts_in_the_orchestrators_equilibrium_in_external_masters(
 # ------------------------------------------------------------------ external runs vs the orchestrator
 @pytest.mark.fmu
 def test_fmpy_master_reproduces_the_orchestrator_jacobi(harsh_ssp, orchestrator_jacobi):
-    r = run_fmpy_master(harsh_ssp, feedthrough=True)
+    r = run_fmpy_master(harsh_ssp, feedthrough=True, force_rates=False)
     assert r.forces.shape == (round(END / STEP), N_WHEELS)
     assert r.peak == pytest.approx(orchestrator_jacobi["peak_contact_force"], rel=1e-9)
     assert r.minimum == pytest.approx(orchestrator_jacobi["min_contact_force"], rel=1e-9)
+    assert r.final["track.envelope.max_subgrade_force"] == pytest.approx(
+        orchestrator_jacobi["max_subgrade_force"], rel=1e-9)
+
+
+@pytest.mark.fmu
+def test_first_order_hold_master_approaches_the_orchestrators_implicit_scheme(
+        harsh_ssp, orchestrator_jacobi, orchestrator_implicit):
+    """With the SSP's force-rate wires the fmpy master (feedthrough) ramps each force at
+    dP/dt: at 2e-5 s its dip lies within 0.1 % of the implicit scheme's (which meets 0.5 %
+    against the monolithic reference at 1.5e-4 s), where the held forces of the orchestrator's
+    jacobi miss it by about 0.5 % (bench/verify_external_master.py, docs/toolchains.md)."""
+    foh = run_fmpy_master(harsh_ssp, feedthrough=True)
+    assert "first-order hold" in foh.note
+    imp = orchestrator_implicit
+    for key, got in (("min_contact_force", foh.minimum), ("peak_contact_force", foh.peak),
+                     ("max_subgrade_force", foh.final["track.envelope.max_subgrade_force"])):
+        assert abs(got - imp[key]) / imp[key] < 1e-3, key
+    jac_min = orchestrator_jacobi["min_contact_force"]
+    assert abs(foh.minimum - imp["min_contact_force"]) < 0.5 * abs(jac_min - imp["min_contact_force"])
 
 
 @pytest.mark.fmu
@@ -253,7 +319,7 @@ def test_a_measured_profile_travels_in_the_contact_fmu(fmu_dir, tmp_path):
     orch = run(sc)
     series = np.column_stack([orch.series[f"contact_force[{j}]"] for j in range(1, N_WHEELS + 1)])
     assert np.ptp(series) > 100.0  # the profile is felt (fade-in over 0.5 m, 0.075 m travelled)
-    ext = run_fmpy_master(ssp)
+    ext = run_fmpy_master(ssp, force_rates=False)
     np.testing.assert_allclose(ext.forces, series[1:], rtol=1e-9)
 
 

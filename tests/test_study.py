@@ -37,7 +37,7 @@ def test_seven_cases_with_material_derived_parameters_and_table2_ocl():
 
 
 def test_tasks_share_the_irregularity_seed_and_realisation_index_across_cases(tmp_path):
-    st = StudySettings(realizations=3, smooth_baseline=True)
+    st = StudySettings(realizations=3, smooth_baseline=True, refined=False)
     cases = study_cases(False, st)
     tasks = make_tasks(cases, st, tmp_path / "fmus", tmp_path)
     assert len(tasks) == len(cases) * (3 + 1)
@@ -49,12 +49,23 @@ def test_tasks_share_the_irregularity_seed_and_realisation_index_across_cases(tm
     smooth = [t for t in tasks if t["realization"] == -1]
     assert len(smooth) == len(cases) and all(t["scenario"]["irregularity"] == {"kind": "none"} for t in smooth)
     assert {Path(t["run_dir"]).name for t in tasks} >= {"ocl_r0", "ocl_r2", "ocl_smooth", "hma_rfi_10_r1"}
+    st = replace(st, refined=True)
+    tasks = make_tasks(cases, st, tmp_path / "fmus", tmp_path)
+    refined = [t for t in tasks if t["variant"] == "refined"]
+    assert len(tasks) == len(cases) * (3 + 1 + 1) and tasks[:len(cases)] == refined  # longest first
+    for t in refined:
+        std = next(u for u in tasks if u["case"] == t["case"] and u["realization"] == 0 and u["variant"] == "standard")
+        assert t["scenario"]["irregularity"] == std["scenario"]["irregularity"]
+        assert t["scenario"]["step"] == pytest.approx(0.5 * study._scenario(std["scenario"]).comm_step)
+        assert t["scenario"]["track_parameters"]["n_modes_rail"] == 2 * 4 * 160
+        assert Path(t["run_dir"]).name == f"{t['case']}_r0_refined"
 
 
 def test_quick_is_the_r0_slice_of_the_full_settings():
     q, f = study_settings(True), study_settings(False)
     assert q.realizations == 1 and not q.smooth_baseline and f.realizations == 5 and f.smooth_baseline
-    assert replace(q, realizations=5, smooth_baseline=True, quick=False) == f
+    assert not q.refined and f.refined
+    assert replace(q, realizations=5, smooth_baseline=True, refined=True, quick=False) == f
 
 
 def test_run_case_records_an_error_instead_of_raising(tmp_path):
@@ -94,12 +105,13 @@ def test_comparison_band_is_inclusive(value, passed):
 
 
 def test_resolved_and_robust_flags():
-    c = Comparison("c", 0.05, 0.0, 0.15, se=0.01, n=5)
+    c = Comparison("c", 0.05, 0.0, 0.15, se=0.01, n=5, num_err=0.001)
     assert c.resolved and c.robust          # 0.03..0.07 inside [0, 0.15]
-    c = Comparison("c", 0.01, 0.0, 0.15, se=0.01, n=5)
+    c = Comparison("c", 0.01, 0.0, 0.15, se=0.01, n=5, num_err=0.001)
     assert not c.resolved and not c.robust  # -0.01..0.03 straddles the lower bound
-    c = Comparison("b", 0.03, 0.25, 0.55, se=0.01, n=5)
+    c = Comparison("b", 0.03, 0.25, 0.55, se=0.01, n=5, num_err=0.001)
     assert c.resolved and c.robust and not c.passed  # fails robustly
+    assert Comparison("c", 0.05, 0.0, 0.15, se=0.01, n=5).robust is None  # no numerical-error estimate
 
 
 def _stats(defl=None, force=None, acc=None, realizations=2, drop=()):
@@ -198,7 +210,7 @@ def test_missing_cases_give_na_or_partial():
 @pytest.mark.fmu
 def test_reduced_study_writes_everything_and_survives_a_failed_case(fmu_dir, tmp_path):
     st = StudySettings(realizations=2, n_sleepers=60, n_modes_rail=120, n_modes_subballast=120, end_time=0.3,
-                       smooth_baseline=True)
+                       smooth_baseline=True, refined=False)
     cases = [c for c in study_cases(False, st) if c.name in ("hma_rfi_17", "ocl")]
     broken = replace(cases[0], name="broken", label="broken (K_sb < 0)",
                      track_parameters={**cases[0].track_parameters, "K_sb": -1.0})
@@ -236,7 +248,8 @@ def test_reduced_study_writes_everything_and_survives_a_failed_case(fmu_dir, tmp
     assert "ASSUMPTIONS" in report and "Figure 4" in report
     for sym in ("m_sb", "EI_sb", "ξ_sb", "K_sb", "C_sb", "M_oc = 2300", "K_oc", "C_oc"):
         assert sym in report
-    claims_rows = [ln for ln in report.splitlines() if ln.startswith(("| (a)", "| (b)", "| (c)", "| (d)"))]
+    claims_sec = report[report.index(REPORT_SECTIONS[4]):report.index(REPORT_SECTIONS[5])]
+    claims_rows = [ln for ln in claims_sec.splitlines() if ln.startswith(("| (a)", "| (b)", "| (c)", "| (d)"))]
     assert len(claims_rows) == 4
     for ln in claims_rows:
         assert any(f"**{s}**" in ln for s in ("PASS", "FAIL", "N/A")), ln
@@ -245,6 +258,7 @@ def test_reduced_study_writes_everything_and_survives_a_failed_case(fmu_dir, tmp
     assert {c.key for c in res.claims if c.status in ("PASS", "FAIL")} == {"b", "d"}
     assert "broken_r0 | error" in report
     assert len(res.irregularity_share) == 1
+    assert "Refined runs were **skipped**" in report
 
 
 # --------------------------------------------------------------------------- CLI

@@ -18,7 +18,7 @@ def series_stiffness(p):
 def test_static_rail_deflection_matches_winkler_beam(at_sleeper):
     # Long lumped-layer track without ballast shear coupling: each sleeper column is the
     # series of pad, ballast, lumped layer and subgrade springs; smeared over d it is a
-    # Winkler foundation k = K_series/d (reference-data section 7).
+    # Winkler foundation k = K_series/d (Hetényi 1946).
     p = TrackParameters(layer=LAYER_LUMPED, n_sleepers=200, n_modes_rail=400, K_w=0.0)
     m = TrackModel(p)
     x = (100 - 0.5) * p.d if at_sleeper else 100 * p.d
@@ -67,7 +67,7 @@ def test_unsupported_rail_free_vibration_frequency():
     p = TrackParameters(n_sleepers=10, n_modes_rail=6, K_p=TINY, C_p=0.0, xi_r=0.0)
     m = TrackModel(p)
     for k in (1, 3):
-        omega = (k * math.pi / m.l) ** 2 * math.sqrt(p.EI_r / p.m_r)  # reference-data section 7
+        omega = (k * math.pi / m.l) ** 2 * math.sqrt(p.EI_r / p.m_r)  # simply supported beam modes (Frýba)
         T = 2 * math.pi / omega
         h = T / 2000
         s = m.zero_state()
@@ -97,7 +97,7 @@ def test_static_deflection_converges_with_mode_count():
 
 
 def moving_load_series(x, t, P, v, l, EI, mu, n_terms):
-    """Undamped simply supported beam under a moving constant force (reference-data section 7)."""
+    """Undamped simply supported beam under a moving constant force (Frýba 1972/1999)."""
     omega = math.pi * v / l
     omega1 = math.pi**2 * math.sqrt(EI / (mu * l**4))
     alpha = omega / omega1

@@ -18,7 +18,7 @@ from fmu_vehicle.integrator import TrapezoidalIntegrator, substep_count
 from fmu_vehicle.sprung import SprungParameters, build_sprung
 
 G = 9.81
-# one-rail (half) values of the ALn 668 assumption set, reference-data.md section 2
+# one-rail (half) values of the ALn 668 assumption set (docs/parameters.md)
 M_BODY, J_BODY, M_BOGIE, J_BOGIE, M_WHEEL = 13_000.0, 0.6e6, 1_250.0, 900.0, 750.0
 K1, C1, K2, C2 = 1.2e6, 10e3, 0.4e6, 20e3
 L_HALF, L_WHEEL = 15.94 / 2, 2.45 / 2

@@ -1,0 +1,53 @@
+"""Documentation hygiene: sources are cited by their original reference (docs/references.md),
+never by a private notes file that users do not get."""
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Written with a character class so that this file does not match itself.
+FORBIDDEN = [
+    re.compile(r"reference-dat[a]", re.IGNORECASE),  # the notes file's name
+    re.compile(r"share[d]/"),                         # its folder, outside the repository
+    re.compile(r"\[re[f]\]"),                         # the bracketed short tag once used for it
+]
+SUFFIXES = {".py", ".md", ".toml"}
+
+
+def _project_files():
+    if shutil.which("git") is None:
+        pytest.skip("git not available")
+    proc = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+        cwd=ROOT, capture_output=True, check=False,
+    )
+    if proc.returncode != 0:
+        pytest.skip("not a git checkout")
+    names = {n for n in proc.stdout.decode("utf-8").split("\0") if n}
+    return sorted(
+        ROOT / n for n in names
+        if Path(n).suffix in SUFFIXES and Path(n).parts[0] != "build" and (ROOT / n).is_file()
+    )
+
+
+def test_no_citation_of_private_notes():
+    files = _project_files()
+    assert files, "no project files found"
+    hits = []
+    for path in files:
+        for lineno, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+            if any(p.search(line) for p in FORBIDDEN):
+                hits.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
+    assert not hits, "cite the original source (docs/references.md) instead:\n" + "\n".join(hits)
+
+
+def test_references_file_lists_cited_sources():
+    text = (ROOT / "docs" / "references.md").read_text(encoding="utf-8")
+    for name in ("Dhanasekar", "Hamid", "Zhai", "Pellinen", "Hetényi", "Frýba",
+                 "Italian Wikipedia", "Roache", "V&V 20"):
+        assert name in text, name
