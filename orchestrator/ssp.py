@@ -94,7 +94,7 @@ FMU_MIME = "application/x-fmu-sharedlibrary"
 COMPONENTS = ("track", "vehicle", "contact")
 DEFAULT_CASE = "HMA-RFI_17C"
 #: communication step written into the DefaultExperiment [s] (see docs/toolchains.md, "Accuracy")
-DEFAULT_SSP_STEP = 1e-5
+DEFAULT_SSP_STEP = 5e-6
 #: load frequency at which the asphalt cases are evaluated [Hz] (ALn 668 at 90 km/h, seed section 6)
 LOAD_FREQUENCY_HZ = 2.0
 _KINDS = {"none": 0, "fra": 1, "csv": 2}

@@ -23,7 +23,8 @@ def _export(args) -> int:
     if any(not Path(p).exists() and p in default_paths for p in (sc.track_fmu, sc.vehicle_fmu)):
         print("building the FMUs into build/ ...")
         build_all(Path("build"))
-    out = export_ssp(Path(args.out), scenario=sc, case=args.case, step=args.step, stop_time=args.stop_time)
+    step = {} if args.step is None else {"step": args.step}
+    out = export_ssp(Path(args.out), scenario=sc, case=args.case, stop_time=args.stop_time, **step)
     exp = read_experiment(out)
     print(f"wrote {out} (case {args.case}; parameter sets: {', '.join(CASE_NAMES)}; "
           f"DefaultExperiment {exp.start_time:g} .. {exp.stop_time:g} s, step {exp.step:g} s)")
@@ -41,7 +42,8 @@ def register_cli(subparsers) -> None:
     p.add_argument("--out", default=str(DEFAULT_OUT), help=f"output file (default {DEFAULT_OUT})")
     p.add_argument("--config", help="scenario TOML for vehicle, speed, irregularity, contact and FMU paths "
                                     "(default: the default scenario; its track parameters are overridden per case)")
-    p.add_argument("--step", type=float, default=1e-5,
-                   help="communication step of the DefaultExperiment [s] (default 1e-5; see docs/toolchains.md)")
+    p.add_argument("--step", type=float, default=None,
+                   help="communication step of the DefaultExperiment [s] (default: orchestrator.ssp.DEFAULT_SSP_STEP, "
+                        "5e-6; see docs/toolchains.md)")
     p.add_argument("--stop-time", type=float, help="stop time [s] (default: the end of the pass, as in `railtrack run`)")
     p.set_defaults(func=_export)

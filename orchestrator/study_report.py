@@ -805,6 +805,26 @@ def _source_line(*data) -> str:
             + "; do not edit by hand._")
 
 
+def _mechanism_sentence(d: dict | None) -> str:
+    """Where the absolute difference in subgrade force between the OCL and the asphalt tracks
+    comes from (self-weight vs the rest), from the digest's decomposition; '' if unavailable."""
+    dec = (d or {}).get("decomposition") or {}
+    try:
+        ocl = dec["ocl"]["max_subgrade_force"]
+        asp = [v["max_subgrade_force"] for k, v in dec.items() if k != "ocl" and v.get("max_subgrade_force")]
+        if not asp:
+            return ""
+        share = [(ocl["self_weight"] - a["self_weight"]) / (ocl["total"] - a["total"]) for a in asp]
+        return (f" Mechanism: the OCL's max subgrade force is {1e-3 * ocl['total']:.2f} kN (absolute), of which "
+                f"{1e-3 * ocl['self_weight']:.2f} kN is the weight of sleeper, ballast and OCL per sleeper, "
+                f"against {1e-3 * min(a['total'] for a in asp):.2f}–{1e-3 * max(a['total'] for a in asp):.2f} kN "
+                f"with asphalt, {1e-3 * asp[0]['self_weight']:.2f} kN of it weight: the weight of the layers gives "
+                f"{100 * min(share):.0f}–{100 * max(share):.0f} % of the difference, load spreading by the beam "
+                "the rest.")
+    except (KeyError, TypeError, ZeroDivisionError):
+        return ""
+
+
 def _claims_cells(d: dict | None, reading: str) -> dict:
     if d is None:
         return {k: "not run" for k in CLAIM_TEXT}
@@ -840,6 +860,7 @@ def doc_blocks(quick: dict | None, full: dict | None) -> dict[str, str]:
         + "; ".join(f"({k}) {CLAIM_TEXT[k][0]}: {cells[k]}" for k in CLAIM_TEXT) + ". "
         + ("All four hold together under the " + ", ".join(hold) + " reading(s)." if hold
            else "No reading makes all four hold together.")
+        + _mechanism_sentence(main)
         + " Every claim under every reading, the decomposition of the subgrade force and the "
           "numerical errors: `docs/study.md` §5.",
         "", "Timings (this machine, 2 cores): " + "; ".join(timing) + ".", ""])

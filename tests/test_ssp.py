@@ -232,15 +232,15 @@ def test_the_system_starts_in_the_orchestrators_equilibrium_in_external_masters(
     orch = run(sc)
     series = np.column_stack([orch.series[f"contact_force[{j}]"] for j in range(1, N_WHEELS + 1)])
     assert series[0] == pytest.approx(p_static, rel=1e-12)  # t0: the static loads
-    ext = run_fmpy_master(standard_ssp, stop_time=n * h, force_rates=False)  # forces held, as in jacobi
+    ext = run_fmpy_master(standard_ssp, stop_time=n * h, step=h, force_rates=False)  # forces held, as in jacobi
     np.testing.assert_allclose(ext.forces, series[1:], rtol=1e-9)
-    foh = run_fmpy_master(standard_ssp, stop_time=n * h)  # the SSP's rate wires: first-order hold
+    foh = run_fmpy_master(standard_ssp, stop_time=n * h, step=h)  # the SSP's rate wires: first-order hold
     # the static start has dP/dt = 0 (no vertical velocity, z_0' = 0 in the fade-in): the first step
     # is the same; then the two holds drift apart by up to 1e-4 (measured 9.9e-5 after 40 steps)
     np.testing.assert_allclose(foh.forces[0], series[1], rtol=1e-9)
     np.testing.assert_allclose(foh.forces, series[1:], rtol=2e-4)
     if importlib.util.find_spec("libcosimpy") is not None:
-        lib = run_libcosim(standard_ssp, stop_time=n * h)
+        lib = run_libcosim(standard_ssp, stop_time=n * h, step=h)
         assert lib.forces[0] == pytest.approx(p_static, rel=1e-9)  # P(t0): one-step delay
         np.testing.assert_allclose(lib.forces, series[:-1], rtol=2e-3)
 
@@ -328,8 +328,9 @@ def test_cli_registers_export_ssp_with_the_documented_defaults():
     parser = argparse.ArgumentParser(prog="railtrack")
     register_cli(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(["export-ssp"])
+    # no --step: export_ssp's own default, DEFAULT_SSP_STEP (the DefaultExperiment test checks it)
     assert (args.case, args.out, args.step, args.config, args.stop_time) == (
-        DEFAULT_CASE, "build/railtrack.ssp", DEFAULT_SSP_STEP, None, None)
+        DEFAULT_CASE, "build/railtrack.ssp", None, None, None)
     assert parser.parse_args(["export-ssp", "--case", "OCL", "--out", "x.ssp"]).case == "OCL"
     assert CASE_NAMES == tuple(c.name for c in standard_cases())
     assert all(re.fullmatch(r"[A-Za-z0-9._-]+", n) for n in CASE_NAMES)
