@@ -66,8 +66,8 @@ def variable_specs(config: dict) -> list[VarSpec]:
         VarSpec("zone_end_fraction", "parameter", "Real", "1", "evaluation zone end as a fraction of l", 0.7, lower=0.0, upper=1.0),
         VarSpec("max_internal_step", "parameter", "Real", "s", "largest internal integration step; longer communication steps are split into equal substeps", 1.0e-4, positive=True),
         VarSpec("start_static", "parameter", "Boolean", "", "when true, exiting initialisation mode puts the track in static equilibrium under the load inputs set during initialisation", True),
-        VarSpec("gravity_reference", "parameter", "Integer", "", f"reference of the probe and envelope displacements and subgrade forces: 0 = from the static equilibrium under self-weight (train-induced), 1 = absolute, from the unloaded weightless state (seed eq. 7-8: sleepers, ballast blocks and lumped layer weigh M g, g = {GRAVITY:g} m/s2; rail and asphalt beam weightless); load[j].* and accelerations are always from the equilibrium", p.gravity_reference, lower=0, upper=1),
-        VarSpec("subballast_weight", "parameter", "Boolean", "", "with gravity_reference = 1: also add the asphalt beam's own weight m_sb g (which seed eq. 9 leaves out); no effect for the lumped layer", p.subballast_weight),
+        VarSpec("gravity_reference", "parameter", "Integer", "", f"reference of the probe and envelope displacements and subgrade forces: 0 = from the static equilibrium under self-weight (train-induced), 1 = absolute, from the unloaded weightless state (the paper's eq. 7-8: sleepers, ballast blocks and lumped layer weigh M g, g = {GRAVITY:g} m/s2; rail and asphalt beam weightless); load[j].* and accelerations are always from the equilibrium", p.gravity_reference, lower=0, upper=1),
+        VarSpec("subballast_weight", "parameter", "Boolean", "", "with gravity_reference = 1: also add the asphalt beam's own weight m_sb g (which the paper's eq. 9 leaves out); no effect for the lumped layer", p.subballast_weight),
     ]
     n = n_loads(config)
     for j in range(1, n + 1):
@@ -104,7 +104,7 @@ def variable_specs(config: dict) -> list[VarSpec]:
     ]
     share = "at the evaluation-zone sleeper nearest the middle of the zone (uniform over the zone far from the track ends); constant after initialisation"
     for layer in LAYERS:
-        specs.append(VarSpec(f"self_weight.{layer}.displacement", "output", "Real", "m", f"static {layer} displacement under the weight of the sleepers, ballast blocks and lumped layer (seed eq. 7-8), {share}", 0.0))
+        specs.append(VarSpec(f"self_weight.{layer}.displacement", "output", "Real", "m", f"static {layer} displacement under the weight of the sleepers, ballast blocks and lumped layer (the paper's eq. 7-8), {share}", 0.0))
     specs.append(VarSpec("self_weight.subgrade_force", "output", "Real", "N", f"static subgrade force K_g W under the weight of the sleepers, ballast blocks and lumped layer, {share}", 0.0))
     for layer in LAYERS:
         specs.append(VarSpec(f"beam_weight.{layer}.displacement", "output", "Real", "m", f"static {layer} displacement under the asphalt beam's own weight m_sb g alone (0 for the lumped layer), {share}", 0.0))

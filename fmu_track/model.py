@@ -1,7 +1,7 @@
 """Four-level ballasted track: plain numpy/scipy physics (no FMI import).
 
 Degrees of freedom (all vertical, positive downward, measured from the static equilibrium
-under self-weight, SI units; the absolute displacements of the seed's eq. 7-8 are u + u_g
+under self-weight, SI units; the absolute displacements of the paper's eq. 7-8 are u + u_g
 with u_g = K^-1 f_g the static self-weight response, see TrackModel.gravity_fields), in this
 order:
 
@@ -40,7 +40,7 @@ LAYER_ASPHALT = 1
 LAYER_LUMPED = 2
 LAYER_NAMES = {LAYER_ASPHALT: "asphalt sub-ballast beam", LAYER_LUMPED: "lumped layer"}
 
-#: gravitational acceleration [m/s^2] of the track's self-weight (the g of the seed's eq. 7-8):
+#: gravitational acceleration [m/s^2] of the track's self-weight (the g of the paper's eq. 7-8):
 #: the same value as the vehicle FMUs' default ``gravity`` parameter (docs/parameters.md)
 GRAVITY = 9.81
 GRAVITY_EQUILIBRIUM = 0  # outputs measured from the static equilibrium under self-weight
@@ -52,7 +52,7 @@ LAYER_KEYS = ("rail", "sleeper", "ballast", "layer3")
 
 @dataclass(frozen=True)
 class TrackParameters:
-    """Track parameters (SI). Defaults: seed Table 2, UNI60 rail, d = 0.65 m; the asphalt
+    """Track parameters (SI). Defaults: the paper's Table 2, UNI60 rail, d = 0.65 m; the asphalt
     sub-ballast values are placeholders (assumptions, see docs/parameters.md)."""
 
     n_sleepers: int = 100            # N [-], >= 3
@@ -137,7 +137,7 @@ def sine_modes(x: np.ndarray, n_modes: int, mass_per_length: float, length: floa
 
 
 def modal_frequencies(n_modes: int, EI: float, m: float, length: float) -> np.ndarray:
-    """omega_k = (k pi / l)^2 sqrt(EI/m) [rad/s] (seed eq. 3 and 13)."""
+    """omega_k = (k pi / l)^2 sqrt(EI/m) [rad/s] (the paper's eq. 3 and 13)."""
     k = np.arange(1, n_modes + 1)
     return (k * math.pi / length) ** 2 * math.sqrt(EI / m)
 
@@ -412,7 +412,7 @@ class TrackModel:
     # ------------------------------------------------------------------ self-weight
     def self_weight_load(self) -> np.ndarray:
         """Generalised self-weight force [N]: M_s g on every sleeper and M_b g on every ballast
-        block (the right-hand sides of the seed's eq. 7-8) and M_oc g on every lumped layer
+        block (the right-hand sides of the paper's eq. 7-8) and M_oc g on every lumped layer
         mass; zero on the rail (eq. 1: weightless rail) and on the asphalt beam (eq. 9)."""
         p = self.p
         f = np.zeros(self.n)

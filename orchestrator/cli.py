@@ -82,7 +82,7 @@ def make_parser() -> argparse.ArgumentParser:
     t.add_argument("--rebuild", action="store_true", help="rebuild the FMUs first")
     t.set_defaults(func=_track_static)
 
-    r = sub.add_parser("run", help="co-simulate a vehicle crossing the track (defaults: the seed's scenario)")
+    r = sub.add_parser("run", help="co-simulate a vehicle crossing the track (defaults: the paper's scenario)")
     r.add_argument("--config", help="scenario TOML file (see examples/ and orchestrator/scenario.py)")
     r.add_argument("--out", default="results/run", help="output folder (default results/run)")
     r.add_argument("--vehicle", help="vehicle FMU to use instead of the scenario's")

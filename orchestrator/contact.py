@@ -7,7 +7,7 @@ For wheel ``j`` the contact compression is
 
 with ``z_w`` the wheel displacement, ``z_r`` the rail displacement under the wheel and ``z_0``
 the track irregularity (positive = rail top lower than nominal). The normal force is
-compressive and non-negative (seed eq. 14, with loss of contact):
+compressive and non-negative (the paper's eq. 14, with loss of contact):
 
     P_j = C_H * max(0, delta_j)^(3/2)                 [N]
 

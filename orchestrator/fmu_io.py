@@ -14,13 +14,74 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+#: messages kept per instance (the newest; a failing call reports those it logged)
+MESSAGES_KEPT = 50
 
 
 class FmuLoadError(ValueError):
     """An FMU that cannot be used: unreadable, not FMI 2.0 co-simulation, or incomplete."""
+
+
+class FmuCallError(FMICallException):
+    """An FMI call that failed, with what the FMU logged during that call.
+
+    ``function``, ``status`` (as FMICallException), ``instance`` (the instance name) and
+    ``messages`` (the FMU's own log messages of the failing call, oldest first)."""
+
+    def __init__(self, function: str, status: int, instance: str, messages: list[str]):
+        super().__init__(function=function, status=status)
+        self.instance, self.messages = instance, list(messages)
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else "illegal return code"
+        text = f"{instance}: {function} failed with status {status} ({label})"
+        self.args = (text + (": " + " | ".join(self.messages) if self.messages else
+                             " (the FMU logged no message)"),)
+
+
+class FMU2LoggingSlave(FMU2Slave):
+    """FMU2Slave whose failing calls raise FmuCallError with the messages the FMU logged
+    during the call (fmpy's own exception says only the function and the status). The class
+    name must start with "FMU2": fmpy picks the FMI function prefix from it."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.log: list[tuple[int, int, str]] = []  # (sequence number, status, message)
+        self._seq = 0
+
+    def _on_message(self, env, instance, status, category, message) -> None:
+        text = message.decode("utf-8", "replace") if message else ""
+        self._seq += 1
+        # the proxy doubles '%' for printf-style hosts; this host prints the text as it is
+        self.log.append((self._seq, int(status), text.replace("%%", "%")))
+        if len(self.log) > MESSAGES_KEPT:
+            del self.log[: len(self.log) - MESSAGES_KEPT]
+
+    def callbacks_struct(self) -> fmi2CallbackFunctions:
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(self._on_message)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._keep = cb  # the callbacks must outlive the instance
+        return cb
+
+    def _call(self, fname, *args):
+        start = self._seq
+        try:
+            return super()._call(fname, *args)
+        except FMICallException as exc:
+            msgs = [m for s, st, m in self.log if s > start and st >= 2] or \
+                   [m for s, st, m in self.log if s > start]
+            raise FmuCallError(exc.function, exc.status, self.instanceName, msgs) from None
 
 
 @dataclass
@@ -71,11 +132,11 @@ class FmuSlave:
         self.guid = self.md.guid
         self.unzip_dir = extract(str(self.path))
         self.can_get_set_state = bool(self.md.coSimulation.canGetAndSetFMUstate)
-        self.fmu = FMU2Slave(
+        self.fmu = FMU2LoggingSlave(
             guid=self.md.guid, unzipDirectory=self.unzip_dir,
             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name,
         )
-        self.fmu.instantiate(loggingOn=False)
+        self.fmu.instantiate(callbacks=self.fmu.callbacks_struct(), loggingOn=False)
         self._freed = False
 
     # ------------------------------------------------------------------ names

@@ -7,7 +7,7 @@ compression as ``delta = z_w - z_r - z_0`` (see :mod:`orchestrator.contact`).
 * :func:`fra_psd` -- FRA vertical-profile PSD (Hamid et al.), converted to SI m^2/(rad/m).
 * :func:`fra_variance` -- closed-form band variance of that PSD [m^2].
 * :class:`Profile` -- common interface ``profile(x) -> z_0`` [m] (``x`` [m], arrays), with
-  :class:`NoIrregularity`, :class:`SyntheticProfile` (seed eq. 15-16, with the corrected
+  :class:`NoIrregularity`, :class:`SyntheticProfile` (the paper's eq. 15-16, with the corrected
   ``dOmega = (Omega_sup - Omega_inf) / N``) and :class:`MeasuredProfile` (CSV x, z).
 
 Details and the reasons for the defaults: ``docs/contact_and_irregularity.md``.
@@ -243,7 +243,7 @@ def _piecewise_linear_rms(x: np.ndarray, z: np.ndarray, remove_mean: bool) -> fl
 
 
 class SyntheticProfile(Profile):
-    """Sample of a Gaussian profile by spectral representation (seed eq. 15-16, corrected):
+    """Sample of a Gaussian profile by spectral representation (the paper's eq. 15-16, corrected):
 
         z_0(x) = sum_k a_k sin(Omega_k x + phi_k),  a_k = sqrt(2 S(Omega_k) dOmega),
         Omega_k = Omega_inf + (k - 1/2) dOmega,    dOmega = (Omega_sup - Omega_inf) / N,
@@ -346,7 +346,7 @@ class SyntheticProfile(Profile):
         n = _int_at_least(n_harmonics, "n_harmonics", 1)
         s = _int_at_least(seed, "seed", 0)
         r = _int_at_least(realization, "realization", 0)
-        d_omega = (w_sup - w_inf) / n  # corrected seed eq. 16 (the paper prints "/ 2")
+        d_omega = (w_sup - w_inf) / n  # corrected eq. 16 (the paper prints "/ 2")
         omega = w_inf + (np.arange(1, n + 1) - 0.5) * d_omega
         s_k = np.asarray(psd(omega), dtype=float)
         if s_k.shape != omega.shape or not np.all(np.isfinite(s_k)) or np.any(s_k < 0.0):

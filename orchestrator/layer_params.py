@@ -1,4 +1,4 @@
-"""From an asphalt material to the track FMU's sub-ballast parameters (seed eq. 9-13).
+"""From an asphalt material to the track FMU's sub-ballast parameters (the paper's eq. 9-13).
 
 The sub-ballast is an Euler-Bernoulli beam under one rail (``m_sb`` [kg/m], ``EI_sb`` [N m^2],
 modal damping ratio ``xi_sb`` [-]) tied to every ballast block by a spring-damper
@@ -277,7 +277,7 @@ def overcompacted_layer_pyramid(modulus: float = 5000.0e6, thickness: float = 0.
 
 @dataclass(frozen=True)
 class OCLComparison:
-    """Pyramid OCL vs seed Table 2, and what would reproduce Table 2 (no tuning applied).
+    """Pyramid OCL vs the paper's Table 2, and what would reproduce Table 2 (no tuning applied).
 
     ratio_* = pyramid / Table 2. column_area [m^2] = K h / E (a prism of that area gives K);
     square_side [m]: top side a of an a x a pyramid (same angle) giving K; modulus_for_K [Pa]:

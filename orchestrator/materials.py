@@ -26,8 +26,8 @@ Model
   Kramers-Kronig estimate ``phi ~ (pi/2) d log|E*| / d log f`` is provided as a
   consistency check (:meth:`AsphaltMaterial.phase_angle_from_slope`).
 
-Presets ``HMA_RFI`` and ``DAR1_5`` use the seed's Table 1 volumetrics; their curve and
-damping parameters are **assumptions** (the seed's Figure 4 values are not available).
+Presets ``HMA_RFI`` and ``DAR1_5`` use the paper's Table 1 volumetrics; their curve and
+damping parameters are **assumptions** (the paper's Figure 4 values are not available).
 """
 
 from __future__ import annotations
@@ -309,10 +309,10 @@ class AsphaltMaterial:
 
 
 # --------------------------------------------------------------------------- presets
-# ASSUMPTIONS: the seed's Figure 4 gives no numbers. The curve, shift and damping
+# ASSUMPTIONS: the paper's Figure 4 gives no numbers. The curve, shift and damping
 # parameters below were chosen so that HMA-RFI sits inside the textbook ranges for a
 # dense HMA (the ranges are themselves an assumption) and DAR1.5 is softer and more damped, as the
-# seed and the literature describe dry-process rubberised mixes. Volumetrics: seed Table 1.
+# seed and the literature describe dry-process rubberised mixes. Volumetrics: the paper's Table 1.
 
 HMA_RFI = AsphaltMaterial(
     name="HMA-RFI",
@@ -324,11 +324,11 @@ HMA_RFI = AsphaltMaterial(
     shift=ArrheniusShift(activation_energy=200.0e3, t_ref_c=20.0),
     damping=PhaseAngleBell(phi_max=math.radians(38.0), log10_fr_peak=-2.0, width=3.2),
     notes=(
-        "Volumetrics: seed Table 1. Master curve, shift and damping: ASSUMPTION (plausible dense "
+        "Volumetrics: the paper's Table 1. Master curve, shift and damping: ASSUMPTION (plausible dense "
         "HMA: |E*|(10 degC, 10 Hz) ~ 11.7 GPa, (20 degC, 10 Hz) ~ 6.5 GPa, (25 degC, 10 Hz) ~ 4.4 GPa)."
     ),
 )
-"""Traditional RFI sub-ballast mix (seed Table 1). Curve parameters: **assumption**."""
+"""Traditional RFI sub-ballast mix (the paper's Table 1). Curve parameters: **assumption**."""
 
 DAR1_5 = AsphaltMaterial(
     name="DAR1.5",
@@ -340,11 +340,11 @@ DAR1_5 = AsphaltMaterial(
     shift=ArrheniusShift(activation_energy=200.0e3, t_ref_c=20.0),
     damping=PhaseAngleBell(phi_max=math.radians(41.0), log10_fr_peak=-1.6, width=3.0),
     notes=(
-        "Volumetrics: seed Table 1. Master curve, shift and damping: ASSUMPTION (dry-process "
+        "Volumetrics: the paper's Table 1. Master curve, shift and damping: ASSUMPTION (dry-process "
         "asphalt rubber: 33-41 % softer and 2-5 deg more phase angle than HMA-RFI at 10-25 degC, 0.1-20 Hz)."
     ),
 )
-"""Dry asphalt rubber, 1.5 % crumb rubber (seed Table 1). Curve parameters: **assumption**."""
+"""Dry asphalt rubber, 1.5 % crumb rubber (the paper's Table 1). Curve parameters: **assumption**."""
 
 
 def preset_names() -> tuple[str, ...]:

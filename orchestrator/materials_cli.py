@@ -52,7 +52,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     ps.add_argument("--temperature", type=float, action="append", metavar="T",
                     help="temperature [degC]; repeat for several (default: 10, 17, 25)")
     ps.add_argument("--frequency", type=float, default=2.0, metavar="F",
-                    help="load frequency [Hz] (default: %(default)s, seed section 6)")
+                    help="load frequency [Hz] (default: %(default)s, the paper's section 6)")
     ps.set_defaults(func=_cmd_show)
     return p
 

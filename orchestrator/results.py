@@ -115,7 +115,7 @@ def gravity_summary(env: dict) -> dict:
     ``self_weight``, ``beam_weight`` ({"displacement": {layer: m}, "subgrade_force": N}) and
     ``quasi_static`` ({"max_displacement": {layer: m}, "max_subgrade_force": N}) when the FMU
     has them; ``readings``: ``train_induced`` (from the self-weight equilibrium), ``absolute``
-    (seed eq. 7-9: sleepers, ballast blocks and lumped layer weigh, rail and asphalt beam
+    (the paper's eq. 7-9: sleepers, ballast blocks and lumped layer weigh, rail and asphalt beam
     weightless) and ``absolute_with_beam`` (+ the beam's own weight), each {"max_displacement":
     {layer: m}, "max_subgrade_force": N}, whatever reference the run used. The shares are
     uniform over the zone far from the track ends, so each reading is the envelope shifted by

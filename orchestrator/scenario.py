@@ -1,6 +1,6 @@
 """Scenario: everything a run needs, from a TOML file or Python, validated before it starts.
 
-TOML schema (every key optional; defaults reproduce the seed's scenario: HMA-RFI-type asphalt
+TOML schema (every key optional; defaults reproduce the paper's scenario: HMA-RFI-type asphalt
 sub-ballast track, ALn 668 at 90 km/h, FRA class 6)::
 
     scheme = "implicit"        # jacobi | extrapolated | implicit
@@ -165,24 +165,33 @@ _SECTIONS = {
 }
 
 
-def _unknown(key: str, valid, where: str) -> ValueError:
-    close = difflib.get_close_matches(key, sorted(valid), n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(sorted(valid))}"
-    return ValueError(f"unknown key {key!r} in {where}{hint}")
+def did_you_mean(word: str, valid, list_all: bool = False) -> str:
+    """'; did you mean X?' for the closest of ``valid``, else '; valid keys: ...' when
+    ``list_all``, else ''."""
+    close = difflib.get_close_matches(word, sorted(valid), n=1)
+    if close:
+        return f"; did you mean {close[0]!r}?"
+    return f"; valid keys: {', '.join(sorted(valid))}" if list_all else ""
+
+
+def unknown_key(key: str, valid, where: str) -> ValueError:
+    """The error for a key that is not in ``valid`` (a TOML table ``where``)."""
+    return ValueError(f"unknown key {key!r} in {where}{did_you_mean(key, valid, list_all=True)}")
+
 
 
 def scenario_from_dict(data: dict, source: str = "dict", base_dir: Path | None = None) -> Scenario:
     """Build a Scenario from the TOML structure (see module docstring); unknown keys are errors."""
     for k in data:
         if k not in _TOP:
-            raise _unknown(k, _TOP, "the scenario")
+            raise unknown_key(k, _TOP, "the scenario")
     for sec, keys in _SECTIONS.items():
         part = data.get(sec, {})
         if not isinstance(part, dict):
             raise ValueError(f"[{sec}] must be a table")
         for k in part:
             if k not in keys:
-                raise _unknown(k, keys, f"[{sec}]")
+                raise unknown_key(k, keys, f"[{sec}]")
     d = Scenario()
     tr, ve, co, ir, out = (data.get(s, {}) for s in ("track", "vehicle", "contact", "irregularity", "output"))
 

@@ -95,7 +95,7 @@ COMPONENTS = ("track", "vehicle", "contact")
 DEFAULT_CASE = "HMA-RFI_17C"
 #: communication step written into the DefaultExperiment [s] (see docs/toolchains.md, "Accuracy")
 DEFAULT_SSP_STEP = 5e-6
-#: load frequency at which the asphalt cases are evaluated [Hz] (ALn 668 at 90 km/h, seed section 6)
+#: load frequency at which the asphalt cases are evaluated [Hz] (ALn 668 at 90 km/h, the paper's section 6)
 LOAD_FREQUENCY_HZ = 2.0
 _KINDS = {"none": 0, "fra": 1, "csv": 2}
 #: SI base-unit exponents of the connector units
@@ -116,14 +116,14 @@ class SspCase:
 def standard_cases(load_frequency_hz: float = LOAD_FREQUENCY_HZ) -> tuple[SspCase, ...]:
     """HMA-RFI and DAR1.5 sub-ballast at 10/17/25 degC (layer = 1, parameters from
     :func:`~orchestrator.layer_params.subballast_parameters` at ``load_frequency_hz`` [Hz]) and
-    the over-compacted layer (layer = 2 with the track FMU's defaults, seed Table 2)."""
+    the over-compacted layer (layer = 2 with the track FMU's defaults, the paper's Table 2)."""
     cases = []
     for material, label in ((HMA_RFI, "HMA-RFI"), (DAR1_5, "DAR1.5")):
         for temp in (10, 17, 25):
             p = subballast_parameters(material, float(temp), load_frequency_hz).as_fmu_parameters()
             cases.append(SspCase(f"{label}_{temp}C", {"layer": 1, **p},
                                  f"{label} asphalt sub-ballast at {temp} degC, {load_frequency_hz:g} Hz"))
-    cases.append(SspCase("OCL", {"layer": 2}, "over-compacted layer (seed Table 2: M_oc, K_oc, C_oc defaults)"))
+    cases.append(SspCase("OCL", {"layer": 2}, "over-compacted layer (the paper's Table 2: M_oc, K_oc, C_oc defaults)"))
     return tuple(cases)
 
 

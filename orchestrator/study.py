@@ -1,9 +1,9 @@
-"""The seed paper's parametric study: seven track cases x R irregularity realisations.
+"""The paper's parametric study: seven track cases x R irregularity realisations.
 
-Cases (seed sections 5-7): HMA-RFI and DAR1.5 asphalt sub-ballast beams (track FMU
+Cases (the paper's sections 5-7): HMA-RFI and DAR1.5 asphalt sub-ballast beams (track FMU
 ``layer = 1``) at 10, 17 and 25 degC, with m_sb, EI_sb, xi_sb, K_sb, C_sb derived from the
 material at T and the 2 Hz load frequency (:func:`orchestrator.layer_params.subballast_parameters`),
-and the over-compacted layer OCL (``layer = 2``, seed Table 2 = the track FMU's defaults).
+and the over-compacted layer OCL (``layer = 2``, the paper's Table 2 = the track FMU's defaults).
 Every case runs the ALn 668 at 25 m/s over FRA class 6 irregularity realisations
 r = 0..R-1 drawn with one seed, so all cases see the same profiles (common random numbers)
 and case differences can be judged on per-realisation paired differences.
@@ -53,7 +53,7 @@ MATERIALS = ("HMA-RFI", "DAR1.5")
 TEMPERATURES = (10.0, 17.0, 25.0)
 """Seed section 5: the four-point-bending test temperatures [degC]."""
 LOAD_FREQUENCY_HZ = 2.0
-"""Sub-ballast load frequency at 90 km/h [Hz] (seed section 6)."""
+"""Sub-ballast load frequency at 90 km/h [Hz] (the paper's section 6)."""
 FMU_NAMES = ("track.fmu", "vehicle_aln668.fmu")
 
 # metric key -> (label, display unit, factor from SI to the display unit)
@@ -354,20 +354,6 @@ def run_settings(summary: dict) -> dict:
     return {k: v for k, v in out.items() if v is not None}
 
 
-def _precheck_track(params: dict) -> None:
-    """ValueError naming an invalid track parameter before any FMU is loaded (the FMU checks
-    the same ranges but reports them only to its log)."""
-    from dataclasses import fields as dc_fields
-
-    from fmu_track.model import TrackParameters
-
-    known = {f.name for f in dc_fields(TrackParameters)}
-    try:
-        TrackParameters(**{k: v for k, v in params.items() if k in known}).validate()
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"invalid track parameter: {exc}") from None
-
-
 def run_case(case_dict: dict) -> dict:
     """Run one (case, realisation) task from :func:`make_tasks`; never raises.
 
@@ -383,9 +369,9 @@ def run_case(case_dict: dict) -> dict:
     try:
         from orchestrator.run import run
 
-        sc = _scenario(case_dict["scenario"])
-        _precheck_track(sc.track_parameters)
-        result = run(sc)
+        # a bad track parameter fails at the FMU's initialisation, before any step, with the
+        # FMU's own message in the reason (orchestrator.fmu_io.FmuCallError)
+        result = run(_scenario(case_dict["scenario"]))
         s = result.summary
         row.update(status=s["status"], reason=s.get("reason", ""), simulated_time=float(s["simulated_time"]))
         row["settings"] = run_settings(s)
@@ -546,7 +532,7 @@ class Comparison:
 
 @dataclass(frozen=True)
 class ClaimResult:
-    """A claim of the seed paper judged on the study's means: status 'PASS', 'FAIL' or 'N/A'."""
+    """A claim of the paper judged on the study's means: status 'PASS', 'FAIL' or 'N/A'."""
 
     key: str
     statement: str

@@ -1,4 +1,4 @@
-"""``railtrack study``: run the seed paper's study (seven cases x R realisations) and judge its claims.
+"""``railtrack study``: run the paper's study (seven cases x R realisations) and judge its claims.
 
 Wire into the main CLI with ``register_cli(subparsers)``; the handler is stored as
 ``args.func`` and returns an exit code: 0 when the study ran (failed claims are findings, not
@@ -17,7 +17,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     """Add the ``study`` subcommand to an argparse subparsers object."""
     p = subparsers.add_parser(
         "study",
-        help="the seed paper's study: HMA-RFI/DAR1.5 at 10/17/25 °C and OCL, claims table, report",
+        help="the paper's study: HMA-RFI/DAR1.5 at 10/17/25 °C and OCL, claims table, report",
         description="Run the seven track cases over R irregularity realisations on local processes, "
                     "write summary.csv, figures and report.md, and print the claims table (docs/study.md).",
     )

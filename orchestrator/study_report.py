@@ -51,7 +51,7 @@ CLAIM_DRIVERS = {
          "(`docs/materials.md` §8).",
     "c": "Driven by the assumed master curves (DAR1.5 softer, so a slightly smaller EI_sb spreads the load "
          "slightly less); the effect is small because EI_sb is small (see b).",
-    "d": "Driven by the OCL's lumped mass M_oc = 2300 kg per sleeper (seed Table 2; about 8 × the asphalt "
+    "d": "Driven by the OCL's lumped mass M_oc = 2300 kg per sleeper (the paper's Table 2; about 8 × the asphalt "
          "beam's m_sb d ≈ 267–285 kg per sleeper bay): ballast + OCL on the subgrade spring bounce at "
          "≈ 28 Hz with ζ ≈ 0.09, against ≈ 60 Hz and ζ ≈ 0.19 for ballast + beam, so the OCL's ballast "
          "and layer-3 accelerations are much more than \"slightly\" larger. A diagnostic OCL with "
@@ -221,7 +221,7 @@ def write_figures(res, out_dir: Path) -> dict[str, Path]:
                         xytext=(0, 2), textcoords="offset points")
     if math.isfinite(f_ocl):
         ax.axhline(f_ocl * 1e-3, color="0.3", ls="--", lw=0.8, label="OCL")
-        ax.axhline(0.6 * f_ocl * 1e-3, color="tab:red", ls=":", lw=1.0, label="OCL − 40 % (the seed's claim)")
+        ax.axhline(0.6 * f_ocl * 1e-3, color="tab:red", ls=":", lw=1.0, label="OCL − 40 % (the paper's claim)")
         ax.legend(fontsize="small", loc="lower right")
     ax.set_xticks(x)
     ax.set_xticklabels([c.label for c in ordered], rotation=30, ha="right", fontsize="small")
@@ -321,7 +321,7 @@ def _scenario_section(res) -> list[str]:
            if any(k.endswith("_smooth") for k in settings_by_run(res.rows)) else "; no smooth-track baselines")
         + " |",
         f"| recording interval | {t('output_interval', lambda v: format(v, 'g'))} s |",
-        f"| load frequency for the asphalt | {res.settings.load_frequency_hz:g} Hz (seed §6) |",
+        f"| load frequency for the asphalt | {res.settings.load_frequency_hz:g} Hz (the paper's §6) |",
         f"| FMUs | `track.fmu` GUID {t('fmu.track')}; `vehicle_aln668.fmu` GUID {t('fmu.vehicle')} "
         f"(snapshot copied from `{res.fmu_dir}` into `fmus/`"
         + ("" if snap_ok else "; **the runs' GUIDs differ from the snapshot's**: "
@@ -362,7 +362,7 @@ def _inputs_section(res) -> list[str]:
     lines = [REPORT_SECTIONS[1], "",
              "Asphalt sub-ballast (track FMU `layer = 1`), derived by `layer_params.subballast_parameters` "
              f"at the load frequency {res.settings.load_frequency_hz:g} Hz. |E*| and φ come from the "
-             "presets' master curves, which are **ASSUMPTIONS**: the seed's Figure 4 (the measured "
+             "presets' master curves, which are **ASSUMPTIONS**: the paper's Figure 4 (the measured "
              "isotherms) is not available, so the curves were chosen, not fitted (`docs/materials.md` §4). "
              "m_sb … C_sb are the values the runs used (their summaries).", "",
              "| case | \\|E*\\| [MPa] | φ [°] | η = tan φ [-] | m_sb [kg/m] | EI_sb [N m²] | ξ_sb [-] | "
@@ -390,12 +390,12 @@ def _inputs_section(res) -> list[str]:
               "K_sb from the load-spreading pyramid, C_sb = η K_sb / (2π f) (equivalent viscous damping at "
               "2 Hz only).", ""]
     if oc:
-        lines += [f"Over-compacted layer (track FMU `layer = 2`, seed Table 2), as the OCL runs used it: "
+        lines += [f"Over-compacted layer (track FMU `layer = 2`, the paper's Table 2), as the OCL runs used it: "
                   f"M_oc = {oc['M_oc']} kg, K_oc = {oc['K_oc']} N/m, C_oc = {oc['C_oc']} N s/m "
-                  "(the seed prints \"21,830\" kN s/m, read with the decimal comma as 21.83 kN s/m).", ""]
+                  "(the paper prints \"21,830\" kN s/m, read with the decimal comma as 21.83 kN s/m).", ""]
     names = ["EI_r", "m_r", "xi_r", "d", "M_s", "K_p", "C_p", "M_b", "K_b", "C_b", "K_w", "C_w", "K_g", "C_g",
              "n_modes_rail", "n_modes_subballast", "max_internal_step"]
-    lines += ["Other track parameters as the runs used them (FMU defaults = seed Table 2 unless the study or "
+    lines += ["Other track parameters as the runs used them (FMU defaults = the paper's Table 2 unless the study or "
               "the scenario sets them):", "", "| parameter | value |", "|---|---|"]
     lines += [f"| `{n}` | {_cell(setting_text(std.get('track.' + n)))} |" for n in names]
     lines.append("")
@@ -666,15 +666,15 @@ def _numerical_section(res) -> list[str]:
 def _caveats_section(res) -> list[str]:
     return [REPORT_SECTIONS[8], "",
             "- The asphalt master-curve, shift and phase-angle parameters of HMA-RFI and DAR1.5 are "
-            "**ASSUMPTIONS**: Figure 4 of the seed (the four-point-bending isotherms) is not available, "
+            "**ASSUMPTIONS**: Figure 4 of the paper (the four-point-bending isotherms) is not available, "
             "so |E*| and φ at 10/17/25 °C and 2 Hz are chosen values inside textbook ranges, not the "
-            "seed's measurements. Only the densities and volumetrics (Table 1) are the seed's.",
+            "the paper's measurements. Only the densities and volumetrics (Table 1) are the paper's.",
             "- The sub-ballast geometry (effective beam width b_eff, sleeper footprint, ballast depth, "
             "spreading angle) is **assumed**; EI_sb and m_sb scale with b_eff.",
             "- K_sb from the load-spreading pyramid and C_sb = η K_sb / ω at 2 Hz are a derivation of "
-            "this project (the seed gives none); the viscous C_sb overstates hysteretic damping above 2 Hz "
+            "this project (the paper gives none); the viscous C_sb overstates hysteretic damping above 2 Hz "
             "by f/2 Hz.",
-            "- The OCL uses the seed's Table 2 values, which the pyramid model does not reproduce "
+            "- The OCL uses the paper's Table 2 values, which the pyramid model does not reproduce "
             "(`docs/materials.md` §8); C_oc is read as 21.83 kN s/m.",
             "- The ALn 668 masses and suspension are **assumptions** (not published); one rail, half the vehicle.",
             "- Maxima are over the evaluation zone only. The train-induced reading measures displacements from "
@@ -711,15 +711,15 @@ def write_report(res, path: Path) -> Path:
     lines = ["# Study: asphalt sub-ballast (HMA-RFI, DAR1.5) vs over-compacted layer", "",
              "The numerical study (sections 5–7, Figures 6–7) of *A Dynamic Model of Ballasted Rail Track "
              "with Bituminous Sub-Ballast Layer* run as a co-simulation of the track and ALn 668 FMUs. "
-             "[seed] = that paper; other sources: `docs/references.md`. How it is run and judged: "
+             "[paper] = that paper; other sources: `docs/references.md`. How it is run and judged: "
              "`docs/study.md`.", ""]
     lines += _scenario_section(res)
     lines += _inputs_section(res)
     lines += _results_section(res)
     lines += [REPORT_SECTIONS[3], "",
-              "![Max deflection per element (seed Figure 6a-c)](figure6_deflections.png)", "",
-              "![Max force on top of the subgrade (seed Figure 6d)](figure6d_subgrade_force.png)", "",
-              "![Max |acceleration| per element (seed Figure 7)](figure7_accelerations.png)", ""]
+              "![Max deflection per element (the paper's Figure 6a-c)](figure6_deflections.png)", "",
+              "![Max force on top of the subgrade (the paper's Figure 6d)](figure6d_subgrade_force.png)", "",
+              "![Max |acceleration| per element (the paper's Figure 7)](figure7_accelerations.png)", ""]
     lines += _claims_section(res)
     lines += _readings_section(res)
     lines += _decomposition_section(res)

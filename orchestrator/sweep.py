@@ -1,4 +1,4 @@
-"""Parametric and Monte Carlo sweeps of the co-simulation on Dask, resumable (issue 8).
+"""Parametric and Monte Carlo sweeps of the co-simulation on Dask, resumable.
 
 A sweep file (TOML, full reference in ``docs/sweeps.md``)::
 
@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import difflib
 import hashlib
 import io
 import itertools
@@ -50,13 +49,15 @@ import socket
 import tempfile
 import time
 import traceback
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
-from orchestrator.scenario import _SECTIONS, _TOP, IrregularityConfig, Scenario, as_dict, read_toml, scenario_from_dict
+from orchestrator.scenario import (
+    _SECTIONS, _TOP, IrregularityConfig, Scenario, as_dict, did_you_mean, read_toml, scenario_from_dict, unknown_key,
+)
 
 __all__ = [
     "AXES", "TRACK_CASES", "OUTPUTS", "OUTPUT_UNITS", "PlotSpec", "SweepSpec", "SweepCase", "SweepPlan",
@@ -96,12 +97,6 @@ OUTPUTS = tuple(OUTPUT_UNITS)
 _STATUS_COLUMNS = ("status", "reason")
 _TIME_COLUMNS = ("wall_time", "simulated_time")
 _NAN = float("nan")
-
-
-def _closest(key: str, valid, where: str) -> ValueError:
-    close = difflib.get_close_matches(key, sorted(valid), n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(sorted(valid))}"
-    return ValueError(f"unknown key {key!r} in {where}{hint}")
 
 
 def _dotted_keys() -> list[str]:
@@ -175,7 +170,7 @@ def sweep_from_dict(data: dict, source: str = "dict", base_dir: Path | None = No
     """Build a SweepSpec from the TOML structure (see the module docstring)."""
     for k in data:
         if k not in _TOP_KEYS:
-            raise _closest(k, _TOP_KEYS, "the sweep file")
+            raise unknown_key(k, _TOP_KEYS, "the sweep file")
     base = copy.deepcopy(data.get("base", {}))
     if not isinstance(base, dict):
         raise ValueError("[base] must be a table (the scenario schema)")
@@ -205,7 +200,7 @@ def sweep_from_dict(data: dict, source: str = "dict", base_dir: Path | None = No
                      name=str(data.get("name", name)), source=source, base_dir=base_dir)
     for col in (*(spec.plots.x_axes or ()), *spec.plots.group_by):
         if col not in spec.columns:
-            raise _closest(col, spec.columns, "[plots] (the swept columns)")
+            raise unknown_key(col, spec.columns, "[plots] (the swept columns)")
     return spec
 
 
@@ -226,7 +221,7 @@ def _axis_target(key: str, where: str) -> tuple:
             return parts
         if sub in _SECTIONS[sec] and sub != "parameters" and len(parts) == 2:
             return parts
-    raise _closest(key, valid, where)
+    raise unknown_key(key, valid, where)
 
 
 def _parse_axes(table: Any, where: str) -> dict:
@@ -286,9 +281,7 @@ def _canonical(key: str, v: Any, where: str) -> Any:
     for name in TRACK_CASES:
         if norm(name) == norm(v):
             return name
-    close = difflib.get_close_matches(v, TRACK_CASES, n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    raise ValueError(f"{where}: track_case {v!r} is not one of {list(TRACK_CASES)}{hint}")
+    raise ValueError(f"{where}: track_case {v!r} is not one of {list(TRACK_CASES)}{did_you_mean(v, TRACK_CASES)}")
 
 
 def _parse_plots(table: Any) -> PlotSpec:
@@ -296,7 +289,7 @@ def _parse_plots(table: Any) -> PlotSpec:
         raise ValueError("[plots] must be a table")
     for k in table:
         if k not in _PLOT_KEYS:
-            raise _closest(k, _PLOT_KEYS, "[plots]")
+            raise unknown_key(k, _PLOT_KEYS, "[plots]")
 
     def strings(name, default):
         v = table.get(name, default)
@@ -310,7 +303,7 @@ def _parse_plots(table: Any) -> PlotSpec:
     outputs = strings("outputs", PlotSpec.outputs)
     for o in outputs:
         if o not in OUTPUT_UNITS:
-            raise _closest(o, OUTPUT_UNITS, "[plots] outputs")
+            raise unknown_key(o, OUTPUT_UNITS, "[plots] outputs")
     return PlotSpec(outputs=outputs, x_axes=strings("x_axis", None), group_by=strings("group_by", ()),
                     enabled=bool(table.get("enabled", True)))
 
@@ -418,20 +411,9 @@ def case_scenario(spec: SweepSpec, settings: dict) -> Scenario:
             continue
         _put(data, _axis_target(key, "[axes]"), value)
     label = ", ".join(f"{k} = {v}" for k, v in settings.items() if v is not None)
-    sc = scenario_from_dict(data, source=f"{spec.source}: {label}", base_dir=spec.base_dir)
-    _check_track_parameters(sc.track_parameters)
-    return sc
-
-
-def _check_track_parameters(params: dict) -> None:
-    """ValueError naming an invalid value of a known track parameter before any FMU is loaded."""
-    from fmu_track.model import TrackParameters
-
-    known = {f.name for f in fields(TrackParameters)}
-    try:
-        TrackParameters(**{k: v for k, v in params.items() if k in known}).validate()
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"track parameter: {exc}") from None
+    # parameter names are checked against the FMUs' own variables in plan_sweep, values by the
+    # FMUs at initialisation (their messages travel with the error: orchestrator.fmu_io)
+    return scenario_from_dict(data, source=f"{spec.source}: {label}", base_dir=spec.base_dir)
 
 
 def _digest(data: bytes) -> str:
@@ -533,7 +515,7 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
                 known = variables(path)
                 for p in params:
                     if p not in known:
-                        raise _closest(p, known, f"{what}.parameters (the variables of {Path(path).name})")
+                        raise unknown_key(p, known, f"{what}.parameters (the variables of {Path(path).name})")
             cid = case_id_of(sc, digests)
             case = SweepCase(cid, settings, sc)
         except Exception as exc:  # noqa: BLE001 - an invalid case is recorded, the sweep goes on
@@ -923,7 +905,7 @@ def plot_sweep(out_dir: Path | str, outputs, x_axis=None, group_by=None) -> list
     known = set(rows[0])
     for name in [*outputs, *xs, *groups]:
         if name not in known:
-            raise _closest(name, known, "the summary.csv columns")
+            raise unknown_key(name, known, "the summary.csv columns")
     plot_dir = out_dir / "plots"
     plot_dir.mkdir(exist_ok=True)
     paths = []

@@ -51,3 +51,41 @@ def test_references_file_lists_cited_sources():
     for name in ("Dhanasekar", "Hamid", "Zhai", "Pellinen", "Hetényi", "Frýba",
                  "Italian Wikipedia", "Roache", "V&V 20"):
         assert name in text, name
+
+
+TEXT_SUFFIXES = SUFFIXES | {".json", ".csv", ".txt", ".c", ".h", ".xml", ".cfg", ".ini", ".yml", ".yaml"}
+MAX_TEXT_BYTES = 512 * 1024
+
+
+def test_no_text_file_over_512_kb():
+    """A text file that large in this repository is a mistake (once a README had a paragraph
+    pasted between every character of it)."""
+    if shutil.which("git") is None:
+        pytest.skip("git not available")
+    proc = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+                          cwd=ROOT, capture_output=True, check=False)
+    if proc.returncode != 0:
+        pytest.skip("not a git checkout")
+    big = [f"{n}: {(ROOT / n).stat().st_size} bytes" for n in proc.stdout.decode("utf-8").split("\0")
+           if n and Path(n).suffix in TEXT_SUFFIXES and Path(n).parts[0] != "build" and (ROOT / n).is_file()
+           and (ROOT / n).stat().st_size > MAX_TEXT_BYTES]
+    assert not big, "text files over 512 KB:\n" + "\n".join(big)
+
+
+# how the work on the project was organised is not the product's business (character classes
+# keep this file from matching itself)
+ORGANISATION = [
+    re.compile(r"\(issue[s]? #?\d+\)", re.IGNORECASE),
+    re.compile(r"\bissue[ ]#\d+", re.IGNORECASE),
+    re.compile(r"project bri[e]f", re.IGNORECASE),
+    re.compile(r"\bthe lea[d]\b"),
+]
+
+
+def test_no_words_about_how_the_work_is_organised():
+    hits = []
+    for path in _project_files():
+        for lineno, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+            if any(p.search(line) for p in ORGANISATION):
+                hits.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
+    assert not hits, "\n".join(hits)

@@ -1,4 +1,4 @@
-"""Gravity as the seed writes it: self-weight shares, quasi-static envelope, both readings."""
+"""Gravity as the paper writes it: self-weight shares, quasi-static envelope, both readings."""
 import math
 from types import SimpleNamespace
 

@@ -85,7 +85,7 @@ def test_harmonics_follow_corrected_eq16():
     lam_min, lam_max, n = 2.0, 40.0, 100
     p = SyntheticProfile.fra(3, 0.0, 10.0, seed=5, lambda_min=lam_min, lambda_max=lam_max, n_harmonics=n)
     w_inf, w_sup = 2 * math.pi / lam_max, 2 * math.pi / lam_min
-    d_omega = (w_sup - w_inf) / n  # NOT (w_sup - w_inf) / 2 as printed in the seed
+    d_omega = (w_sup - w_inf) / n  # NOT (w_sup - w_inf) / 2 as printed in the paper
     k = np.arange(1, n + 1)
     assert p.omega == pytest.approx(w_inf + (k - 0.5) * d_omega, rel=1e-13)
     assert p.delta_omega == pytest.approx(d_omega, rel=1e-10)

@@ -18,7 +18,7 @@ from orchestrator.layer_params import (
 )
 from orchestrator.materials import DAR1_5, HMA_RFI
 
-K_G = 78.4e6  # subgrade stiffness [N/m], seed Table 2
+K_G = 78.4e6  # subgrade stiffness [N/m], the paper's Table 2
 A45 = math.radians(45.0)  # tan = 1, keeps the hand arithmetic short
 
 

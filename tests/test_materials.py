@@ -95,7 +95,7 @@ def test_dar_softer_and_more_damped_than_hma():
 
 @pytest.mark.parametrize("mat", PRESETS, ids=lambda m: m.name)
 def test_phase_bell_consistent_with_kramers_kronig(mat):
-    """Independent check: phi ~ (pi/2) dlog|E*|/dlog f within 4 deg over the seed's test window."""
+    """Independent check: phi ~ (pi/2) dlog|E*|/dlog f within 4 deg over the paper's test window."""
     t = np.array([10.0, 17.0, 25.0])[:, None]
     f = np.logspace(-1, np.log10(20.0), 15)[None, :]
     diff = np.degrees(mat.phase_angle(t, f) - mat.phase_angle_from_slope(t, f))

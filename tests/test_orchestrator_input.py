@@ -133,3 +133,19 @@ def test_corrupt_and_non_fmi2_files(fmu_dir, tmp_path):
         CoupledFmus(fmu_dir / "track.fmu", fmi3, HertzContact(1e11), NoIrregularity(), 1e-4)
     with pytest.raises(FmuLoadError, match="does not exist"):
         CoupledFmus(fmu_dir / "track.fmu", tmp_path / "nope.fmu", HertzContact(1e11), NoIrregularity(), 1e-4)
+
+
+@pytest.mark.fmu
+def test_an_fmu_side_error_reaches_the_exception_text(fmu_dir):
+    """The track FMU rejects a negative mass at initialisation; the exception names the FMI
+    function, the status and the FMU's own message (logged through the instance's callback)."""
+    from orchestrator.fmu_io import FmuCallError
+
+    sc = Scenario(track_fmu=str(fmu_dir / "track.fmu"), vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
+                  track_parameters={"n_sleepers": 60, "M_s": -1.0}, end_time=0.01, plots=False)
+    with pytest.raises(FmuCallError) as info:
+        run(sc)
+    text = str(info.value)
+    assert text.startswith("track: fmi2ExitInitializationMode failed with status 3 (error): ")
+    assert "M_s = -1.0 is outside the accepted range (0, inf)" in text
+    assert info.value.status == 3 and info.value.messages

@@ -68,7 +68,8 @@ def test_quick_is_the_r0_slice_of_the_full_settings():
     assert replace(q, realizations=5, smooth_baseline=True, refined=True, quick=False) == f
 
 
-def test_run_case_records_an_error_instead_of_raising(tmp_path):
+@pytest.mark.fmu
+def test_run_case_records_an_error_instead_of_raising(tmp_path, fmu_dir):
     task = {"case": "x", "realization": 0, "run_dir": str(tmp_path / "x_r0"),
             "scenario": {"track_fmu": str(tmp_path / "missing.fmu"), "vehicle_fmu": str(tmp_path / "missing2.fmu"),
                          "track_parameters": {"n_sleepers": 60}, "irregularity": {"kind": "none"}, "plots": False}}
@@ -76,9 +77,14 @@ def test_run_case_records_an_error_instead_of_raising(tmp_path):
     assert row["status"] == "error" and "does not exist" in row["reason"]
     assert math.isnan(row["max_subgrade_force"])
     assert json.loads((tmp_path / "x_r0" / "summary.json").read_text())["status"] == "error"
-    bad = dict(task, scenario=dict(task["scenario"], track_parameters={"n_sleepers": 60, "layer": 1, "K_sb": -1.0}))
+    # a bad value is rejected by the track FMU itself at initialisation; its message reaches the row
+    bad = dict(task, scenario=dict(task["scenario"], track_fmu=str(fmu_dir / "track.fmu"),
+                                   vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
+                                   end_time=0.01, track_parameters={"n_sleepers": 60, "layer": 1, "K_sb": -1.0}))
     row = run_case(bad)
-    assert row["status"] == "error" and "K_sb" in row["reason"]
+    assert row["status"] == "error", row
+    assert "fmi2ExitInitializationMode failed with status 3" in row["reason"]
+    assert "K_sb = -1.0 is outside the accepted range (0, inf)" in row["reason"]
 
 
 # --------------------------------------------------------------------------- claim logic

@@ -304,3 +304,14 @@ def test_cli_dry_run_lists_the_cases(fmu_dir, tmp_path, capsys):
     bad.write_text("[axes]\nsped = [1.0]\n")
     assert sweep_main(["sweep", str(bad)]) == 2
     assert "did you mean 'speed'" in capsys.readouterr().err
+
+
+@pytest.mark.fmu
+def test_a_parameter_the_track_fmu_does_not_declare_is_rejected_before_anything_runs(fmu_dir):
+    """The plan checks parameter names against the track FMU's own modelDescription (any track
+    FMU following the interface), not against this project's physics; the case is recorded
+    invalid with the reason, the others stay."""
+    spec = sweep_from_dict({"base": _base(fmu_dir), "axes": {"track.parameters.K_gg": [1e8]}})
+    (case,) = plan_sweep(spec).cases
+    assert case.scenario is None
+    assert "unknown key 'K_gg' in track.parameters (the variables of track.fmu); did you mean 'K_g'" in case.error
