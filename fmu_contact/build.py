@@ -1,10 +1,8 @@
 """Build build/contact.fmu: ``build_contact_fmu(dest, n_contacts=4)``.
 
-The FMU carries its Python sources in ``resources/``: ``fmu_common`` (FMI glue),
-``fmu_contact`` (this package) and the ``orchestrator`` package, whose ``contact`` and
-``irregularity`` modules it imports. The whole ``orchestrator`` package is bundled, not a
-two-module subset: in a Python host the resources folder joins ``sys.path``, and a partial
-package named ``orchestrator`` would shadow the installed one for later imports.
+The FMU carries its Python sources in ``resources/``: ``fmu_common`` (FMI glue) and
+``fmu_contact`` (this package: the Hertz law, the irregularity and the slave), nothing of
+the master.
 
 After ``fmu_common.build.build_fmu`` (pythonfmu + units + error proxy) one more step writes
 the direct feedthrough into ``ModelStructure/Outputs`` (``dependencies`` and
@@ -21,7 +19,6 @@ from pathlib import Path
 
 import fmu_common
 import fmu_contact
-import orchestrator
 from fmu_common.build import build_fmu, package_dir
 from fmu_contact.interface import DEFAULT_CONTACTS, DEFAULT_CSV, output_dependencies, variable_specs
 
@@ -40,7 +37,7 @@ def build_contact_fmu(dest: Path, n_contacts: int = DEFAULT_CONTACTS, profile_cs
     if isinstance(n_contacts, bool) or int(n_contacts) != n_contacts or n_contacts < 1:
         raise ValueError(f"n_contacts = {n_contacts!r} must be an integer >= 1")
     config = {"n_contacts": int(n_contacts)}
-    packages = [package_dir(fmu_common), package_dir(fmu_contact), package_dir(orchestrator)]
+    packages = [package_dir(fmu_common), package_dir(fmu_contact)]
     gone = [str(p) for p in packages if not p.is_dir()]
     if gone:
         raise RuntimeError(

@@ -1,6 +1,6 @@
 """Contact FMU: Hertz law and track irregularity between a vehicle FMU and the track FMU.
 
-A thin pythonfmu slave over :mod:`orchestrator.contact` and :mod:`orchestrator.irregularity`
+A thin pythonfmu slave over :mod:`fmu_contact.contact` and :mod:`fmu_contact.irregularity`
 (no physics of its own). The outputs are functions of the current inputs (direct
 feedthrough): they are recomputed whenever an input is set, so a master may set the inputs
 after a doStep and read the forces at once. The FMU has no dynamic state; doStep only
@@ -32,8 +32,8 @@ from fmu_contact.interface import (
     n_contacts,
     variable_specs,
 )
-from orchestrator.contact import HertzContact
-from orchestrator.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
+from fmu_contact.contact import HertzContact
+from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
 
 
 class RailtrackContact(SafeSlave):

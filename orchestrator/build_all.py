@@ -29,25 +29,18 @@ def build_all(out: Path, n_loads: int = 4) -> list[Path]:
 def stale_fmus(out: Path) -> list[Path]:
     """FMUs in ``out`` that are missing or were built from other sources than the installed ones."""
     import fmu_common
+    import fmu_contact
     import fmu_track
+    import fmu_vehicle
     from fmu_common.build import fmu_config, package_dir, source_hash
 
     out = Path(out)
     common = package_dir(fmu_common)
-    expected = {out / "track.fmu": source_hash([common, package_dir(fmu_track)])}
-    try:
-        import fmu_vehicle
-
-        vh = source_hash([common, package_dir(fmu_vehicle)])
-        expected[out / "vehicle_aln668.fmu"] = vh
-        expected[out / "vehicle_sprung.fmu"] = vh
-    except ImportError:
-        pass
-    try:
-        import fmu_contact
-        import orchestrator
-
-        expected[out / "contact.fmu"] = source_hash([common, package_dir(fmu_contact), package_dir(orchestrator)])
-    except ImportError:
-        pass
+    vh = source_hash([common, package_dir(fmu_vehicle)])
+    expected = {
+        out / "track.fmu": source_hash([common, package_dir(fmu_track)]),
+        out / "vehicle_aln668.fmu": vh,
+        out / "vehicle_sprung.fmu": vh,
+        out / "contact.fmu": source_hash([common, package_dir(fmu_contact)]),
+    }
     return [p for p, h in expected.items() if not p.exists() or fmu_config(p).get("source_hash") != h]

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.contact import HertzContact
+from fmu_contact.contact import HertzContact
 from orchestrator.fmu_io import FmuLoadError, FmuSlave
-from orchestrator.irregularity import Profile
+from fmu_contact.irregularity import Profile
 
 WHEEL_QUANTITIES = ("force", "displacement", "velocity", "x", "static_force")
 VEHICLE_PARAMETERS = ("x0", "speed")

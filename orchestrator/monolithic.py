@@ -52,8 +52,8 @@ from scipy.integrate import solve_ivp
 
 from fmu_track.model import Envelope, TrackModel, TrackParameters, TrackState
 from fmu_vehicle.linear import LinearVehicle
-from orchestrator.contact import ContactMonitor, HertzContact
-from orchestrator.irregularity import Profile
+from fmu_contact.contact import ContactMonitor, HertzContact
+from fmu_contact.irregularity import Profile
 from orchestrator.results import gravity_summary
 
 __all__ = [
@@ -104,7 +104,7 @@ class MonolithicProblem:
         if not isinstance(self.contact, HertzContact):
             raise TypeError(f"contact must be a HertzContact, got {type(self.contact).__name__}")
         if not isinstance(self.profile, Profile):
-            raise TypeError(f"profile must be an orchestrator.irregularity.Profile, got {type(self.profile).__name__}")
+            raise TypeError(f"profile must be an fmu_contact.irregularity.Profile, got {type(self.profile).__name__}")
         for name in ("speed", "x0", "t0"):
             value = float(getattr(self, name))
             if not math.isfinite(value):

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_track.model import TrackModel, TrackParameters
-from orchestrator.contact import HertzContact, hertz_coefficient
+from fmu_contact.contact import HertzContact, hertz_coefficient
 from orchestrator.fmu_io import read_description
 from orchestrator.monolithic import MonolithicProblem, solve_fixed_step
 from orchestrator.run import make_profile, plan_pass, ramped, track_geometry

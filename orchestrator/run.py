@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.contact import ContactMonitor, HertzContact, hertz_coefficient
+from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 from orchestrator.coupled import CoupledFmus
 from orchestrator.coupling import make_scheme, shortest_wavelength
 from orchestrator.fmu_io import read_description
-from orchestrator.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
+from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
 from orchestrator.recording import Recorder
 from orchestrator.results import Result, versions
 from orchestrator.scenario import Scenario, as_dict

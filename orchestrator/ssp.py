@@ -78,7 +78,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from fmu_contact.build import CONTACT_FMU, build_contact_fmu
-from orchestrator.contact import HertzContact, hertz_coefficient
+from fmu_contact.contact import HertzContact, hertz_coefficient
 from orchestrator.coupled import CoupledFmus, indexed_count
 from orchestrator.fmu_io import read_description
 from orchestrator.layer_params import subballast_parameters

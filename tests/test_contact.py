@@ -1,11 +1,11 @@
-"""Tests of orchestrator.contact against closed forms and check values of Sun & Dhanasekar's 2002 formula."""
+"""Tests of fmu_contact.contact against closed forms and check values of Sun & Dhanasekar's 2002 formula."""
 
 import math
 
 import numpy as np
 import pytest
 
-from orchestrator.contact import ContactMonitor, HertzContact, hertz_coefficient
+from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 
 # check values computed from Sun & Dhanasekar 2002 (G = 3.86 R^-0.115 1e-8), quoted with their rounding
 R_WHEEL = 0.46  # m (920 mm ALn 668 wheel)

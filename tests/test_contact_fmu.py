@@ -1,5 +1,5 @@
 """The contact FMU (fmu_contact) built and driven with fmpy: Hertz law on a grid of inputs,
-separation, irregularity equal to orchestrator.irregularity's profile, the force rate against
+separation, irregularity equal to fmu_contact.irregularity's profile, the force rate against
 a finite difference of the force along trajectories, direct feedthrough (declared and
 behaving), the static-start hold, errors, FMU state, README table; and the FMI checkers
 (fmpy.validation, FMU Manipulation Toolbox) on every FMU of the project.
@@ -26,8 +26,8 @@ from fmu_contact.interface import (
     variable_specs,
 )
 from fmu_harness import expect_error, open_fmu
-from orchestrator.contact import HertzContact, hertz_coefficient
-from orchestrator.irregularity import MeasuredProfile, RampedProfile, SyntheticProfile
+from fmu_contact.contact import HertzContact, hertz_coefficient
+from fmu_contact.irregularity import MeasuredProfile, RampedProfile, SyntheticProfile
 
 N = 3
 ERROR = 3
@@ -399,8 +399,8 @@ sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__modu
 from fmpy import simulate_fmu
 res = simulate_fmu(sys.argv[1], stop_time=1e-3, output_interval=1e-3,
                    start_values={"irregularity.kind": 1, "contact[1].x": 20.0, "contact[1].wheel_displacement": 2e-3})
-import orchestrator.contact, fmu_common.slave
-print(orchestrator.contact.__file__)
+import fmu_contact.contact, fmu_common.slave
+print(fmu_contact.contact.__file__)
 print(fmu_common.slave.__file__)
 print(res["contact[1].force"][-1])
 # leave without the interpreter's exit handlers: this test is about where the FMU imports its
@@ -414,8 +414,8 @@ os._exit(0)
 
 @pytest.mark.fmu
 def test_the_fmu_runs_from_its_bundled_sources_alone(contact_fmu):
-    """Without the project on sys.path the FMU imports fmu_common, fmu_contact and orchestrator
-    from its own resources folder; resources/requirements.txt lists numpy and scipy."""
+    """Without the project on sys.path the FMU imports fmu_common and fmu_contact from its own
+    resources folder; resources/requirements.txt lists numpy and scipy."""
     import subprocess
     import sys
     import zipfile
@@ -423,12 +423,25 @@ def test_the_fmu_runs_from_its_bundled_sources_alone(contact_fmu):
     with zipfile.ZipFile(contact_fmu) as z:
         names = set(z.namelist())
         assert z.read("resources/requirements.txt").decode().split() == ["numpy>=1.24", "scipy>=1.10"]
-    for module in ("orchestrator/contact.py", "orchestrator/irregularity.py", "fmu_common/slave.py",
+    for module in ("fmu_contact/contact.py", "fmu_contact/irregularity.py", "fmu_common/slave.py",
                    "fmu_contact/interface.py", "railtrack_contact.py"):
         assert f"resources/{module}" in names
     out = subprocess.run([sys.executable, "-c", _ISOLATED, str(contact_fmu)], capture_output=True, text=True,
                          timeout=120, cwd=Path(contact_fmu).parent)
     assert out.returncode == 0, out.stderr[-2000:]
     contact_file, slave_file, force = out.stdout.strip().splitlines()[-3:]
-    assert "/resources/orchestrator/" in contact_file and "/resources/fmu_common/" in slave_file
+    assert "/resources/fmu_contact/" in contact_file and "/resources/fmu_common/" in slave_file
     assert float(force) > 0
+
+
+@pytest.mark.fmu
+def test_no_fmu_bundles_master_code(fmu_dir):
+    """Each FMU carries its own package and the FMI glue only: the physics below the master."""
+    import zipfile
+
+    own = {"track.fmu": "fmu_track", "vehicle_aln668.fmu": "fmu_vehicle", "vehicle_sprung.fmu": "fmu_vehicle",
+           "contact.fmu": "fmu_contact"}
+    for name, package in own.items():
+        with zipfile.ZipFile(fmu_dir / name) as z:
+            top = {n.split("/")[1] for n in z.namelist() if n.startswith("resources/") and n.count("/") >= 2}
+        assert top == {"fmu_common", package, "pythonfmu"}, (name, top)  # pythonfmu: its runtime, bundled by its builder

@@ -1,4 +1,4 @@
-"""Tests of orchestrator.irregularity against closed forms, check values computed from Hamid et al.'s PSD
+"""Tests of fmu_contact.irregularity against closed forms, check values computed from Hamid et al.'s PSD
 and statistical laws of the spectral representation."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import integrate, signal, stats
 
-from orchestrator.irregularity import (
+from fmu_contact.irregularity import (
     MeasuredProfile,
     NoIrregularity,
     SyntheticProfile,

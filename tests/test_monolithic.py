@@ -14,8 +14,8 @@ from fmu_track.model import TrackParameters
 from fmu_vehicle.aln668 import Aln668Parameters, build_aln668
 from fmu_vehicle.linear import LinearVehicle
 from fmu_vehicle.sprung import SprungParameters, build_sprung
-from orchestrator.contact import HertzContact
-from orchestrator.irregularity import MeasuredProfile, NoIrregularity, SyntheticProfile
+from fmu_contact.contact import HertzContact
+from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, SyntheticProfile
 from orchestrator.monolithic import (
     MonolithicProblem,
     MonolithicState,

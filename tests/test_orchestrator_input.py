@@ -4,9 +4,9 @@ import zipfile
 import pytest
 
 from orchestrator.coupled import CoupledFmus
-from orchestrator.contact import HertzContact
+from fmu_contact.contact import HertzContact
 from orchestrator.fmu_io import FmuLoadError
-from orchestrator.irregularity import NoIrregularity
+from fmu_contact.irregularity import NoIrregularity
 from orchestrator.run import run
 from orchestrator.scenario import Scenario, scenario_from_dict
 

@@ -1,7 +1,7 @@
 """The fade-in used for the static start with irregularity."""
 import numpy as np
 
-from orchestrator.irregularity import RampedProfile, SyntheticProfile
+from fmu_contact.irregularity import RampedProfile, SyntheticProfile
 
 
 def test_ramp_is_zero_before_start_full_after_and_slope_is_the_derivative():

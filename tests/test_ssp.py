@@ -22,7 +22,7 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import find_components, read_ssd, read_ssv, validate_tree
 from lxml import etree
 
-from orchestrator.contact import HertzContact
+from fmu_contact.contact import HertzContact
 from orchestrator.layer_params import subballast_parameters
 from orchestrator.materials import DAR1_5, HMA_RFI
 from orchestrator.run import run

@@ -2,7 +2,7 @@
 
 Sign convention (whole project): vertical displacements positive **downward**, SI units. A
 positive ``z_0`` means the rail top is *lower* than nominal; it enters the wheel-rail
-compression as ``delta = z_w - z_r - z_0`` (see :mod:`orchestrator.contact`).
+compression as ``delta = z_w - z_r - z_0`` (see :mod:`fmu_contact.contact`).
 
 * :func:`fra_psd` -- FRA vertical-profile PSD (Hamid et al.), converted to SI m^2/(rad/m).
 * :func:`fra_variance` -- closed-form band variance of that PSD [m^2].
@@ -22,7 +22,6 @@ from types import MappingProxyType
 from typing import Callable
 
 import numpy as np
-from scipy import integrate
 
 __all__ = [
     "FRA_K",
@@ -354,6 +353,8 @@ class SyntheticProfile(Profile):
         amplitude = np.sqrt(2.0 * s_k * d_omega)
         phase = np.random.default_rng([s, r]).uniform(0.0, 2.0 * math.pi, size=n)
         if band_variance is None:
+            from scipy import integrate  # only for this check: scipy stays unloaded in FMU hosts otherwise
+
             band_variance, _ = integrate.quad(
                 lambda w: float(np.asarray(psd(np.array([w])))[0]), w_inf, w_sup, limit=200
             )
