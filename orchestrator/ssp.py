@@ -81,8 +81,7 @@ from fmu_contact.build import CONTACT_FMU, build_contact_fmu
 from fmu_contact.contact import HertzContact, hertz_coefficient
 from orchestrator.coupled import CoupledFmus, indexed_count
 from orchestrator.fmu_io import read_description
-from orchestrator.layer_params import subballast_parameters
-from orchestrator.materials import DAR1_5, HMA_RFI
+from orchestrator.cases import LOAD_FREQUENCY_HZ, PAPER_CASES, TrackCase
 from orchestrator.run import make_profile, plan_pass, ramped, track_geometry
 from orchestrator.scenario import Scenario
 
@@ -95,8 +94,6 @@ COMPONENTS = ("track", "vehicle", "contact")
 DEFAULT_CASE = "HMA-RFI_17C"
 #: communication step written into the DefaultExperiment [s] (see docs/toolchains.md, "Accuracy")
 DEFAULT_SSP_STEP = 5e-6
-#: load frequency at which the asphalt cases are evaluated [Hz] (ALn 668 at 90 km/h, the paper's section 6)
-LOAD_FREQUENCY_HZ = 2.0
 _KINDS = {"none": 0, "fra": 1, "csv": 2}
 #: SI base-unit exponents of the connector units
 _UNITS = {"m": {"m": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "m/s": {"m": 1, "s": -1},
@@ -106,25 +103,22 @@ _UNITS = {"m": {"m": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "m/s": {"m": 1, "s": -
 # ----------------------------------------------------------------------------------- cases
 @dataclass(frozen=True)
 class SspCase:
-    """A named track variant: ``track_parameters`` override the scenario's (FMU names, SI)."""
+    """A named track variant: ``track_parameters`` override the scenario's (FMU names, SI);
+    ``track_case``: the :class:`~orchestrator.cases.TrackCase` of the catalogue it is made from."""
 
     name: str
     track_parameters: Mapping[str, float | int]
     description: str
+    track_case: TrackCase | None = None
 
 
 def standard_cases(load_frequency_hz: float = LOAD_FREQUENCY_HZ) -> tuple[SspCase, ...]:
-    """HMA-RFI and DAR1.5 sub-ballast at 10/17/25 degC (layer = 1, parameters from
-    :func:`~orchestrator.layer_params.subballast_parameters` at ``load_frequency_hz`` [Hz]) and
-    the over-compacted layer (layer = 2 with the track FMU's defaults, the paper's Table 2)."""
-    cases = []
-    for material, label in ((HMA_RFI, "HMA-RFI"), (DAR1_5, "DAR1.5")):
-        for temp in (10, 17, 25):
-            p = subballast_parameters(material, float(temp), load_frequency_hz).as_fmu_parameters()
-            cases.append(SspCase(f"{label}_{temp}C", {"layer": 1, **p},
-                                 f"{label} asphalt sub-ballast at {temp} degC, {load_frequency_hz:g} Hz"))
-    cases.append(SspCase("OCL", {"layer": 2}, "over-compacted layer (the paper's Table 2: M_oc, K_oc, C_oc defaults)"))
-    return tuple(cases)
+    """The catalogue's cases (:data:`orchestrator.cases.PAPER_CASES`): HMA-RFI and DAR1.5
+    sub-ballast at 10/17/25 degC (parameters at ``load_frequency_hz`` [Hz]) and the OCL."""
+    return tuple(
+        SspCase(tc.ssp_name, tc.track_parameters(load_frequency_hz),
+                tc.description + ("" if tc.is_reference else f", {load_frequency_hz:g} Hz"), tc)
+        for tc in PAPER_CASES)
 
 
 def case_scenario(sc: Scenario, case: SspCase) -> Scenario:

@@ -37,6 +37,8 @@ import numpy as np
 if TYPE_CHECKING:
     from orchestrator.layer_params import SubballastParameters
 
+from orchestrator.cases import LOAD_FREQUENCY_HZ, MATERIALS, OCL, PAPER_CASES, TEMPERATURES, TrackCase  # noqa: E402
+
 __all__ = [
     "ELEMENTS", "METRICS", "MATERIALS", "TEMPERATURES", "LOAD_FREQUENCY_HZ", "FMU_NAMES",
     "StudySettings", "Case", "study_settings", "study_cases", "make_tasks", "run_case",
@@ -49,11 +51,6 @@ __all__ = [
 
 ELEMENTS = ("rail", "sleeper", "ballast", "layer3")
 """Track levels reported by the track FMU's envelopes (layer3 = sub-ballast beam or OCL mass)."""
-MATERIALS = ("HMA-RFI", "DAR1.5")
-TEMPERATURES = (10.0, 17.0, 25.0)
-"""Seed section 5: the four-point-bending test temperatures [degC]."""
-LOAD_FREQUENCY_HZ = 2.0
-"""Sub-ballast load frequency at 90 km/h [Hz] (the paper's section 6)."""
 FMU_NAMES = ("track.fmu", "vehicle_aln668.fmu")
 
 # metric key -> (label, display unit, factor from SI to the display unit)
@@ -140,8 +137,10 @@ class Case:
 
     name: file-safe id (``hma_rfi_10``, ``ocl``); label: for tables and plots; material:
     preset name or None (OCL); temperature_c [degC] or None; layer: track FMU ``layer``
-    (1 asphalt beam, 2 lumped OCL); track_parameters: every track FMU parameter the case sets;
-    subballast: the :class:`~orchestrator.layer_params.SubballastParameters` used (asphalt only).
+    (1 asphalt beam, 2 lumped OCL); track_parameters: every track FMU parameter the case sets
+    (the catalogue's and the study's common ones); subballast: the
+    :class:`~orchestrator.layer_params.SubballastParameters` used (asphalt only); track_case:
+    the :class:`~orchestrator.cases.TrackCase` of the catalogue it is made from.
     """
 
     name: str
@@ -151,6 +150,7 @@ class Case:
     layer: int
     track_parameters: dict
     subballast: SubballastParameters | None = None
+    track_case: TrackCase | None = None
 
     @property
     def is_reference(self) -> bool:
@@ -166,31 +166,23 @@ def run_label(case: str, realization: int, variant: str = "standard") -> str:
 
 
 def case_name(material: str | None, temperature_c: float | None) -> str:
-    """File-safe case id: ``hma_rfi_10``, ``dar1_5_25``, ``ocl``."""
-    if material is None:
-        return "ocl"
-    base = material.lower().replace("-", "_").replace(".", "_")
-    return f"{base}_{temperature_c:g}".replace(".", "p")
+    """File-safe case id: ``hma_rfi_10``, ``dar1_5_25``, ``ocl`` (:attr:`TrackCase.name`)."""
+    return TrackCase(OCL if material is None else material, temperature_c).name
 
 
 def study_cases(quick: bool, settings: StudySettings | None = None) -> list[Case]:
-    """The seven cases (same in quick and full mode; ``quick`` picks the default settings
-    whose track parameters N, zone, modes the cases carry)."""
-    from orchestrator.layer_params import subballast_parameters
-    from orchestrator.materials import get_preset
-
+    """The seven cases of the catalogue (:data:`orchestrator.cases.PAPER_CASES`), with the
+    study's common track parameters (N, zone, modes of ``settings``; ``quick`` picks the
+    default settings)."""
     st = settings if settings is not None else study_settings(quick)
     common = st.track_parameters()
     cases = []
-    for mat_name in MATERIALS:
-        mat = get_preset(mat_name)
-        for t in TEMPERATURES:
-            sb = subballast_parameters(mat, t, st.load_frequency_hz)
-            cases.append(Case(name=case_name(mat.name, t), label=f"{mat.name} {t:g} °C", material=mat.name,
-                              temperature_c=t, layer=1,
-                              track_parameters={**common, "layer": 1, **sb.as_fmu_parameters()}, subballast=sb))
-    cases.append(Case(name="ocl", label="OCL", material=None, temperature_c=None, layer=2,
-                      track_parameters={**common, "layer": 2}))
+    for tc in PAPER_CASES:
+        sb = tc.subballast(st.load_frequency_hz)
+        cases.append(Case(name=tc.name, label=tc.label, material=None if tc.is_reference else tc.material,
+                          temperature_c=tc.temperature_c, layer=tc.layer,
+                          track_parameters={**common, **tc.track_parameters(st.load_frequency_hz)},
+                          subballast=sb, track_case=tc))
     return cases
 
 

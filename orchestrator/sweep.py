@@ -55,8 +55,9 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
+from orchestrator.cases import LOAD_FREQUENCY_HZ, OCL, TRACK_CASES, TrackCase, resolve_material
 from orchestrator.scenario import (
-    _SECTIONS, _TOP, IrregularityConfig, Scenario, as_dict, did_you_mean, read_toml, scenario_from_dict, unknown_key,
+    _SECTIONS, _TOP, IrregularityConfig, Scenario, as_dict, read_toml, scenario_from_dict, unknown_key,
 )
 
 __all__ = [
@@ -79,8 +80,6 @@ AXES: Mapping[str, str] = MappingProxyType({
 })
 """Named axes; any scenario key can also be swept by its dotted path (``"track.parameters.K_g"``)."""
 
-TRACK_CASES = ("HMA-RFI", "DAR1.5", "OCL")
-LOAD_FREQUENCY_HZ = 2.0
 _TOP_KEYS = ("mode", "name", "base", "axes", "cases", "plots")
 _PLOT_KEYS = ("outputs", "x_axis", "group_by", "enabled")
 _LAYERS = ("rail", "sleeper", "ballast", "layer3")
@@ -275,13 +274,7 @@ def _canonical(key: str, v: Any, where: str) -> Any:
     if key != "track_case":
         return float(v) if key in ("temperature", "load_frequency", "speed", "step") else v
 
-    def norm(s: str) -> str:
-        return "".join(ch for ch in s.lower() if ch.isalnum())
-
-    for name in TRACK_CASES:
-        if norm(name) == norm(v):
-            return name
-    raise ValueError(f"{where}: track_case {v!r} is not one of {list(TRACK_CASES)}{did_you_mean(v, TRACK_CASES)}")
+    return resolve_material(v, where)
 
 
 def _parse_plots(table: Any) -> PlotSpec:
@@ -364,7 +357,7 @@ def _normalise(settings: dict, spec: SweepSpec) -> dict:
         for k in ("temperature", "load_frequency"):
             if k in s:
                 raise ValueError(f"{k} = {s[k]!r} needs a track_case (HMA-RFI or DAR1.5) to apply to")
-    elif tc == "OCL":
+    elif tc == OCL:
         for k in ("temperature", "load_frequency"):
             if k in s:
                 s[k] = None
@@ -386,18 +379,11 @@ def case_scenario(spec: SweepSpec, settings: dict) -> Scenario:
     """The checked Scenario of one case (ValueError naming the setting if invalid)."""
     data = copy.deepcopy(spec.base)
     tc = settings.get("track_case")
-    if tc == "OCL":
-        _put(data, ("track", "parameters", "layer"), 2)
-    elif tc is not None:
-        from orchestrator.layer_params import subballast_parameters
-        from orchestrator.materials import get_preset
-
+    if tc is not None:  # the catalogue's case (orchestrator.cases), at the swept temperature
         f = settings.get("load_frequency")
-        sb = subballast_parameters(get_preset(tc), float(settings["temperature"]),
-                                   LOAD_FREQUENCY_HZ if f is None else float(f))
-        _put(data, ("track", "parameters", "layer"), 1)
-        for k, v in sb.as_fmu_parameters().items():
-            _put(data, ("track", "parameters", k), float(v))
+        case = TrackCase(tc, None if tc == OCL else float(settings["temperature"]))
+        for k, v in case.track_parameters(LOAD_FREQUENCY_HZ if f is None else float(f)).items():
+            _put(data, ("track", "parameters", k), v if k == "layer" else float(v))
     for col, value in settings.items():
         key = "realizations" if col == "realization" else col
         if key in ("track_case", "temperature", "load_frequency"):
