@@ -1,7 +1,6 @@
 """Build every FMU of the project into one folder."""
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 
 from fmu_track.build import build_track_fmu
@@ -12,16 +11,11 @@ def build_all(out: Path, n_loads: int = 4) -> list[Path]:
     ``n_loads`` contacts) into ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    from fmu_contact import build as contact_build
+    from fmu_vehicle import build as vehicle_build
+
     paths = [build_track_fmu(out / "track.fmu", n_loads=n_loads)]
-    try:
-        vehicle_build = importlib.import_module("fmu_vehicle.build")
-    except ImportError:
-        return paths
     paths += vehicle_build.build_vehicle_fmus(out)
-    try:
-        contact_build = importlib.import_module("fmu_contact.build")
-    except ImportError:
-        return paths
     paths.append(contact_build.build_contact_fmu(out / contact_build.CONTACT_FMU, n_contacts=n_loads))
     return paths
 

@@ -94,11 +94,7 @@ def make_parser() -> argparse.ArgumentParser:
 
     for module in ("orchestrator.materials_cli", "orchestrator.study_cli", "orchestrator.ssp_cli",
                    "orchestrator.sweep_cli"):
-        try:
-            mod = importlib.import_module(module)
-        except ImportError:
-            continue
-        mod.register_cli(sub)
+        importlib.import_module(module).register_cli(sub)  # a broken subcommand module is an error
     return parser
 
 

@@ -59,7 +59,7 @@ class Result:
         header = ",".join(f"{n} [{_unit(n)}]" for n in names)
         np.savetxt(paths[0], np.column_stack([self.series[n] for n in names]) if len(self.series) else
                    np.empty((0, len(names))), delimiter=",", header=header, comments="", fmt="%.10g")
-        paths[1].write_text(json.dumps(_jsonable(self.summary), indent=2), encoding="utf-8")
+        paths[1].write_text(json.dumps(jsonable(self.summary), indent=2), encoding="utf-8")
         if plots and len(self.series) > 1:
             from orchestrator.plots import plot_result
 
@@ -158,11 +158,12 @@ def gravity_summary(env: dict) -> dict:
     return out
 
 
-def _jsonable(x):
+def jsonable(x):
+    """JSON-ready copy: numpy scalars as Python numbers, NaN/inf as None, tuples as lists, paths as str."""
     if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
+        return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, (np.floating, float)):
         return None if not math.isfinite(float(x)) else float(x)
     if isinstance(x, np.integer):

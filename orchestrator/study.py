@@ -382,8 +382,8 @@ def run_case(case_dict: dict) -> dict:
                 (d / "summary.json").write_text(json.dumps(
                     {"status": "error", "reason": row["reason"], "task": case_dict}, indent=2, default=str),
                     encoding="utf-8")
-            except OSError:
-                pass
+            except OSError as write_exc:  # keep the run's reason; say what could not be written
+                row["reason"] += f" (and {row['run_dir']}/summary.json could not be written: {write_exc})"
     row["wall_time"] = time.perf_counter() - t0
     return row
 
@@ -1026,20 +1026,6 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     return res
 
 
-def _clean(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, (np.floating,)):
-        return _clean(float(x))
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    return x
-
-
 def _comparison_json(k: Comparison) -> dict:
     return {**asdict(k), "passed": k.passed, "resolved": k.resolved, "robust": k.robust, "margin": k.margin,
             "stat_err": k.stat_err}
@@ -1103,5 +1089,7 @@ def study_data(res: StudyResult) -> dict:
 
 def _write_json(res: StudyResult, path: Path) -> Path:
     data = {**study_data(res), "rows": res.rows}
-    path.write_text(json.dumps(_clean(data), indent=2, default=str), encoding="utf-8")
+    from orchestrator.results import jsonable
+
+    path.write_text(json.dumps(jsonable(data), indent=2, default=str), encoding="utf-8")
     return path

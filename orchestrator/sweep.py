@@ -601,7 +601,7 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
                        simulated_time=float(s["simulated_time"]))
             if s["status"] != "completed":
                 out["files"]["error.txt"] = f"{s['status']}: {s.get('reason', '')}\n".encode()
-    except BaseException as exc:  # noqa: BLE001 - a failed case must not stop the sweep
+    except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - a failed case must not stop the sweep
         out.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
                    reason=f"{type(exc).__name__}: {exc}")
         out["files"]["error.txt"] = f"{out['reason']}\n\n{traceback.format_exc()}".encode()

@@ -206,7 +206,9 @@ def test_docs_generated_blocks_exist_and_match_the_stored_digest():
 
 def test_doc_blocks_from_a_study_json_name_every_claim(tmp_path):
     res = _result(tmp_path)
-    data = json.loads(json.dumps(study._clean(study.study_data(res)), default=str))
+    from orchestrator.results import jsonable
+
+    data = json.loads(json.dumps(jsonable(study.study_data(res)), default=str))
     a = doc_blocks(None, data)
     assert a == doc_blocks(None, json.loads(json.dumps(data)))
     for key in CLAIM_TEXT:
