@@ -4,8 +4,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from orchestrator.build_all import build_all, stale_fmus
-from orchestrator.scenario import Scenario
+from orchestrator.cosim.build_all import build_all, stale_fmus
+from orchestrator.cosim.scenario import Scenario
 
 BUILD = Path("build")
 

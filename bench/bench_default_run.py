@@ -17,10 +17,10 @@ import json
 
 from _common import single_threaded_blas, Timer, default_scenario, ensure_fmus
 
-from orchestrator.coupling import SCHEMES
-from orchestrator.monolithic import solve_fixed_step
-from orchestrator.reference import headline, reference_problem, relative_errors
-from orchestrator.run import run
+from orchestrator.cosim.coupling import SCHEMES
+from orchestrator.reference.monolithic import solve_fixed_step
+from orchestrator.reference.from_scenario import headline, reference_problem, relative_errors
+from orchestrator.cosim.run import run
 
 
 def main(argv=None) -> dict:

@@ -15,7 +15,7 @@ CHILD = r"""
 import json, resource, sys, time
 sys.path.insert(0, "bench")
 from _common import default_scenario, ensure_fmus
-from orchestrator.run import run
+from orchestrator.cosim.run import run
 speed, interval = float(sys.argv[1]), float(sys.argv[2])
 fmus = ensure_fmus()
 t0 = time.perf_counter()

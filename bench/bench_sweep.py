@@ -21,12 +21,12 @@ from pathlib import Path
 
 from _common import ensure_fmus
 
-from orchestrator.parallel import DaskExecutor
-from orchestrator.sweep import run_sweep, sweep_from_dict
+from orchestrator.experiments.parallel import DaskExecutor
+from orchestrator.experiments.sweep import run_sweep, sweep_from_dict
 
 
 def _warm() -> bool:
-    import orchestrator.run  # noqa: F401 - import cost out of the timing
+    import orchestrator.cosim.run  # noqa: F401 - import cost out of the timing
 
     return True
 

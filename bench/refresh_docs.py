@@ -1,7 +1,7 @@
 """Regenerate every run-derived number the README and docs/ quote about the study.
 
 Rewrites the generated blocks (``<!-- BEGIN refresh_docs:NAME -->`` ... ``<!-- END
-refresh_docs:NAME -->``, see ``orchestrator.study_report.DOC_BLOCKS``) of README.md and
+refresh_docs:NAME -->``, see ``orchestrator.experiments.study_report.DOC_BLOCKS``) of README.md and
 docs/study.md from a quick and a full study, stores what the blocks were rendered from in
 ``docs/data/study_digest.json`` and copies the full study's Figure 6/7 equivalents to
 ``docs/img/study_figure6_deflections.png`` and ``docs/img/study_figure7_accelerations.png``.
@@ -29,7 +29,7 @@ FIGURES = {"figure6_deflections.png": "study_figure6_deflections.png",
 def render(digest: dict) -> dict[Path, str]:
     """{file: new text} with every generated block rendered from ``digest`` ({quick, full})."""
     from fmu_common.variables import replace_generated_block
-    from orchestrator.study_report import DOC_BLOCKS, doc_blocks
+    from orchestrator.experiments.study_report import DOC_BLOCKS, doc_blocks
 
     blocks = doc_blocks(digest.get("quick"), digest.get("full"))
     out: dict[Path, str] = {}
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--full", type=Path, help="folder of a finished `railtrack study`")
     p.add_argument("--check", action="store_true", help="only compare the docs with the stored digest")
     a = p.parse_args(argv)
-    from orchestrator.study_report import doc_digest
+    from orchestrator.experiments.study_report import doc_digest
 
     if a.check:
         digest = json.loads(DIGEST.read_text(encoding="utf-8"))
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         print("stale generated blocks in: " + ", ".join(stale) if stale else "generated blocks are current")
         return 1 if stale else 0
     if a.run:
-        from orchestrator.study import run_study
+        from orchestrator.experiments.study import run_study
 
         work = Path(a.work)
         a.quick, a.full = work / "quick", work / "full"

@@ -49,7 +49,7 @@ def variants(base_case, ocl_case, n_sleepers: int) -> list[tuple[str, str, dict,
 
 
 def tasks(fmus: Path) -> list[dict]:
-    from orchestrator.study import make_tasks, study_cases, study_settings
+    from orchestrator.experiments.study import make_tasks, study_cases, study_settings
 
     st = study_settings(quick=True)
     cases = {c.name: c for c in study_cases(True, st)}
@@ -69,7 +69,7 @@ def tasks(fmus: Path) -> list[dict]:
 
 
 def _run(task: dict) -> dict:
-    from orchestrator.study import run_case
+    from orchestrator.experiments.study import run_case
 
     row = run_case({k: v for k, v in task.items() if k not in ("group", "label")})
     row.update(group=task["group"], label=task["label"])

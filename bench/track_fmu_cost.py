@@ -19,7 +19,7 @@ from _common import single_threaded_blas, ensure_fmus
 import fmu_common
 from fmu_common.build import build_fmu, package_dir
 from fmu_common.railtrack_echo import RailtrackEcho
-from orchestrator.fmu_io import FmuSlave
+from orchestrator.cosim.fmu_io import FmuSlave
 
 
 def _init(s: FmuSlave, params: dict) -> None:

@@ -25,8 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import Timer, default_scenario, ensure_fmus, single_threaded_blas  # noqa: E402
 
-from orchestrator.run import run  # noqa: E402
-from orchestrator.scenario import MODES_PER_SLEEPER, DEFAULT_N_SLEEPERS  # noqa: E402
+from orchestrator.cosim.run import run  # noqa: E402
+from orchestrator.cosim.scenario import MODES_PER_SLEEPER, DEFAULT_N_SLEEPERS  # noqa: E402
 
 LEVELS = ("rail", "sleeper", "ballast", "layer3")
 

@@ -19,10 +19,10 @@ import math
 import time
 from pathlib import Path
 
-from orchestrator.build_all import build_all
-from orchestrator.reference import headline, relative_errors, solve_reference
-from orchestrator.run import run
-from orchestrator.scenario import IrregularityConfig, Scenario
+from orchestrator.cosim.build_all import build_all
+from orchestrator.reference.from_scenario import headline, relative_errors, solve_reference
+from orchestrator.cosim.run import run
+from orchestrator.cosim.scenario import IrregularityConfig, Scenario
 
 STEPS = {
     "jacobi": [1e-5, 2e-5, 4e-5, 8e-5],

@@ -1,7 +1,7 @@
 """Accuracy of an external SSP master (the exported package run outside the orchestrator).
 
 The cases of bench/verify_coupling.py (N = 60 sleepers, ALn 668 at 25 m/s, FRA class 6;
-harsh: without fade-in, 0.15 s; smooth: 5 m fade-in, 0.3 s) are exported as an SSP (orchestrator.ssp.export_ssp) and run with
+harsh: without fade-in, 0.15 s; smooth: 5 m fade-in, 0.3 s) are exported as an SSP (orchestrator.interop.ssp.export_ssp) and run with
 ``run_fmpy_master`` at several communication steps, four ways:
 
 - ``ZOH + feedthrough``: forces held over a step (force-rate wires left out), the exchange
@@ -15,7 +15,7 @@ harsh: without fade-in, 0.15 s; smooth: 5 m fade-in, 0.3 s) are exported as an S
   the SSP set the load speeds.
 
 Errors of the peak and minimum contact force and of the max subgrade force in the
-evaluation zone against the monolithic reference (orchestrator.reference.solve_reference at
+evaluation zone against the monolithic reference (orchestrator.reference.from_scenario.solve_reference at
 h_ref), the largest tested step meeting the 0.5 % target per variant, and the max rail
 acceleration in the zone (track envelope) of each run next to the orchestrator's
 ``implicit`` scheme and the monolithic reference on the same case.
@@ -35,11 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.build_all import build_all
-from orchestrator.reference import relative_errors, solve_reference
-from orchestrator.run import run
-from orchestrator.scenario import IrregularityConfig, Scenario
-from orchestrator.ssp import SspCase, component_parameter_sets, export_ssp, run_fmpy_master, run_libcosim
+from orchestrator.cosim.build_all import build_all
+from orchestrator.reference.from_scenario import relative_errors, solve_reference
+from orchestrator.cosim.run import run
+from orchestrator.cosim.scenario import IrregularityConfig, Scenario
+from orchestrator.interop.ssp import SspCase, component_parameter_sets, export_ssp, run_fmpy_master, run_libcosim
 
 TARGET = 5e-3
 STEPS = [5e-6, 1e-5, 2e-5, 4e-5, 8e-5, 1.6e-4]

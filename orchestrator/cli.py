@@ -10,7 +10,7 @@ DEFAULT_BUILD = Path("build")
 
 
 def _build(args) -> int:
-    from orchestrator.build_all import build_all
+    from orchestrator.cosim.build_all import build_all
 
     for path in build_all(Path(args.out), n_loads=args.loads):
         print(f"wrote {path}")
@@ -18,7 +18,7 @@ def _build(args) -> int:
 
 
 def _track_static(args) -> int:
-    from orchestrator.build_all import build_all, stale_fmus
+    from orchestrator.cosim.build_all import build_all, stale_fmus
     from orchestrator.track_static import run_track_static
 
     fmu = Path(args.out) / "track.fmu"
@@ -30,9 +30,9 @@ def _track_static(args) -> int:
 
 
 def _run(args) -> int:
-    from orchestrator.build_all import build_all, stale_fmus
-    from orchestrator.run import run
-    from orchestrator.scenario import Scenario, load_scenario
+    from orchestrator.cosim.build_all import build_all, stale_fmus
+    from orchestrator.cosim.run import run
+    from orchestrator.cosim.scenario import Scenario, load_scenario
 
     sc = load_scenario(Path(args.config)) if args.config else Scenario()
     changes = {}
@@ -83,7 +83,7 @@ def make_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_track_static)
 
     r = sub.add_parser("run", help="co-simulate a vehicle crossing the track (defaults: the paper's scenario)")
-    r.add_argument("--config", help="scenario TOML file (see examples/ and orchestrator/scenario.py)")
+    r.add_argument("--config", help="scenario TOML file (see examples/ and orchestrator/cosim/scenario.py)")
     r.add_argument("--out", default="results/run", help="output folder (default results/run)")
     r.add_argument("--vehicle", help="vehicle FMU to use instead of the scenario's")
     r.add_argument("--scheme", help="coupling scheme: jacobi, extrapolated, implicit")

@@ -12,8 +12,8 @@ import math
 import sys
 from pathlib import Path
 
-from orchestrator.layer_params import TrackGeometry, subballast_parameters
-from orchestrator.materials import (
+from orchestrator.asphalt.layer_params import TrackGeometry, subballast_parameters
+from orchestrator.asphalt.materials import (
     fit_master_curve,
     get_preset,
     plot_fit,

@@ -1,4 +1,4 @@
-"""`railtrack export-ssp`: the SSP 1.0 package of track + vehicle + contact (orchestrator.ssp).
+"""`railtrack export-ssp`: the SSP 1.0 package of track + vehicle + contact (orchestrator.interop.ssp).
 
 Registered by ``orchestrator.cli`` through :func:`register_cli`. The heavy imports happen in
 the handler, so ``railtrack --help`` stays fast.
@@ -7,15 +7,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-#: the parameter sets of ``orchestrator.ssp.standard_cases()`` (a test checks they agree)
+#: the parameter sets of ``orchestrator.interop.ssp.standard_cases()`` (a test checks they agree)
 CASE_NAMES = ("HMA-RFI_10C", "HMA-RFI_17C", "HMA-RFI_25C", "DAR1.5_10C", "DAR1.5_17C", "DAR1.5_25C", "OCL")
 DEFAULT_OUT = Path("build/railtrack.ssp")
 
 
 def _export(args) -> int:
-    from orchestrator.build_all import build_all
-    from orchestrator.scenario import Scenario, load_scenario
-    from orchestrator.ssp import export_ssp, read_experiment
+    from orchestrator.cosim.build_all import build_all
+    from orchestrator.cosim.scenario import Scenario, load_scenario
+    from orchestrator.interop.ssp import export_ssp, read_experiment
 
     sc = load_scenario(Path(args.config)) if args.config else Scenario(plots=False)
     defaults = Scenario()
@@ -43,7 +43,7 @@ def register_cli(subparsers) -> None:
     p.add_argument("--config", help="scenario TOML for vehicle, speed, irregularity, contact and FMU paths "
                                     "(default: the default scenario; its track parameters are overridden per case)")
     p.add_argument("--step", type=float, default=None,
-                   help="communication step of the DefaultExperiment [s] (default: orchestrator.ssp.DEFAULT_SSP_STEP, "
+                   help="communication step of the DefaultExperiment [s] (default: orchestrator.interop.ssp.DEFAULT_SSP_STEP, "
                         "5e-6; see docs/toolchains.md)")
     p.add_argument("--stop-time", type=float, help="stop time [s] (default: the end of the pass, as in `railtrack run`)")
     p.set_defaults(func=_export)

@@ -35,7 +35,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from orchestrator.study import run_study
+    from orchestrator.experiments.study import run_study
 
     if args.realizations is not None and args.realizations < 1:
         print(f"error: --realizations must be >= 1, got {args.realizations}", file=sys.stderr)

@@ -11,8 +11,8 @@ from pathlib import Path
 
 
 def _sweep(args) -> int:
-    from orchestrator.build_all import build_all, stale_fmus
-    from orchestrator.sweep import load_sweep, plan_sweep, referenced_fmus, run_sweep
+    from orchestrator.cosim.build_all import build_all, stale_fmus
+    from orchestrator.experiments.sweep import load_sweep, plan_sweep, referenced_fmus, run_sweep
 
     spec = load_sweep(Path(args.file))
     build = Path("build").resolve()

@@ -20,7 +20,7 @@ def track_dir(track_fmu):
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """Every project FMU (track with 4 load points, ALn 668, 2-wheel sprung vehicle)."""
-    from orchestrator.build_all import build_all
+    from orchestrator.cosim.build_all import build_all
 
     out = tmp_path_factory.mktemp("all_fmus")
     build_all(out)

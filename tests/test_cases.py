@@ -1,10 +1,10 @@
 """The case catalogue: the study, the sweeps and the SSP export use the same case objects."""
 import pytest
 
-from orchestrator.cases import LOAD_FREQUENCY_HZ, OCL, PAPER_CASES, TrackCase, resolve_material
-from orchestrator.ssp import standard_cases
-from orchestrator.study import study_cases
-from orchestrator.sweep import case_scenario, sweep_from_dict
+from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, OCL, PAPER_CASES, TrackCase, resolve_material
+from orchestrator.interop.ssp import standard_cases
+from orchestrator.experiments.study import study_cases
+from orchestrator.experiments.sweep import case_scenario, sweep_from_dict
 
 
 def test_study_and_ssp_cases_are_the_catalogues_objects():

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.cli import main
-from orchestrator.scenario import load_scenario
+from orchestrator.cosim.scenario import load_scenario
 
 EXAMPLES = sorted((Path(__file__).parents[1] / "examples").glob("scenario_*.toml"))
 
@@ -17,7 +17,7 @@ def test_example_scenarios_are_valid(path):
 
 
 def test_scenario_docstring_schema_is_a_valid_scenario(tmp_path):
-    import orchestrator.scenario as scenario
+    import orchestrator.cosim.scenario as scenario
 
     doc = scenario.__doc__
     toml = "\n".join(line[4:] for line in doc[doc.index("    scheme ="):].splitlines() if line.startswith("    "))

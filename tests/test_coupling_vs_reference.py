@@ -5,10 +5,10 @@ coupling scheme). Each scheme at its default step must be within 0.5 % on the pe
 minimum contact force and on the max subgrade force in the zone."""
 import pytest
 
-from orchestrator.coupling import default_step
-from orchestrator.reference import headline, relative_errors, solve_reference
-from orchestrator.run import run
-from orchestrator.scenario import IrregularityConfig, Scenario
+from orchestrator.cosim.coupling import default_step
+from orchestrator.reference.from_scenario import headline, relative_errors, solve_reference
+from orchestrator.cosim.run import run
+from orchestrator.cosim.scenario import IrregularityConfig, Scenario
 
 pytestmark = pytest.mark.fmu
 

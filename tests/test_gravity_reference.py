@@ -7,8 +7,8 @@ import pytest
 
 from fmu_track.model import GRAVITY, LAYER_ASPHALT, LAYER_LUMPED, TrackModel, TrackParameters
 from fmu_harness import STATUS_ERROR, expect_error, open_fmu
-from orchestrator.coupled import TRACK_ENVELOPES, TRACK_PROBES, TRACK_SHARES, check_track_interface
-from orchestrator.results import LAYERS, gravity_summary
+from orchestrator.cosim.coupled import TRACK_ENVELOPES, TRACK_PROBES, TRACK_SHARES, check_track_interface
+from orchestrator.cosim.results import LAYERS, gravity_summary
 
 G = 9.81
 MEDIUM = {"n_sleepers": 60, "n_modes_rail": 120, "n_modes_subballast": 120}
@@ -206,7 +206,7 @@ def test_fmu_bad_gravity_reference_gives_fmi2_error(track_fmu, track_dir, value)
 
 
 def _scenario(fmu_dir, **tp):
-    from orchestrator.scenario import IrregularityConfig, Scenario
+    from orchestrator.cosim.scenario import IrregularityConfig, Scenario
 
     return Scenario(track_fmu=str(fmu_dir / "track.fmu"), vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
                     track_parameters=dict(MEDIUM, **tp), irregularity=IrregularityConfig(kind="fra", track_class=6),
@@ -222,8 +222,8 @@ def _readings_close(a, b, rel):
 
 @pytest.mark.fmu
 def test_run_with_absolute_reference_has_the_same_contact_forces_and_shifted_envelopes(fmu_dir):
-    from orchestrator.reference import solve_reference
-    from orchestrator.run import run
+    from orchestrator.reference.from_scenario import solve_reference
+    from orchestrator.cosim.run import run
 
     r0 = run(_scenario(fmu_dir, gravity_reference=0))
     r1 = run(_scenario(fmu_dir, gravity_reference=1, subballast_weight=True))

@@ -1,4 +1,4 @@
-"""Tests for orchestrator.layer_params (pyramid model, derived sub-ballast parameters, OCL)."""
+"""Tests for orchestrator.asphalt.layer_params (pyramid model, derived sub-ballast parameters, OCL)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from orchestrator.layer_params import (
+from orchestrator.asphalt.layer_params import (
     OCL_TABLE2,
     SubballastParameters,
     TrackGeometry,
@@ -16,7 +16,7 @@ from orchestrator.layer_params import (
     pyramid_stiffness,
     subballast_parameters,
 )
-from orchestrator.materials import DAR1_5, HMA_RFI
+from orchestrator.asphalt.materials import DAR1_5, HMA_RFI
 
 K_G = 78.4e6  # subgrade stiffness [N/m], the paper's Table 2
 A45 = math.radians(45.0)  # tan = 1, keeps the hand arithmetic short

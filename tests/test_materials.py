@@ -1,4 +1,4 @@
-"""Tests for orchestrator.materials and orchestrator.materials_cli (pure numpy/scipy, fast)."""
+"""Tests for orchestrator.asphalt.materials and orchestrator.materials_cli (pure numpy/scipy, fast)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.materials import (
+from orchestrator.asphalt.materials import (
     DAR1_5,
     HMA_RFI,
     ArrheniusShift,

@@ -1,4 +1,4 @@
-"""Tests of orchestrator.monolithic (the monolithic reference the co-simulation is checked against).
+"""Tests of orchestrator.reference.monolithic (the monolithic reference the co-simulation is checked against).
 
 Each check is against something independent of the fixed-step solver: closed forms (static wheel
 loads from the vehicle weight, the 2-DOF frequency response of a sprung mass on a rigid base),
@@ -16,7 +16,7 @@ from fmu_vehicle.linear import LinearVehicle
 from fmu_vehicle.sprung import SprungParameters, build_sprung
 from fmu_contact.contact import HertzContact
 from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, SyntheticProfile
-from orchestrator.monolithic import (
+from orchestrator.reference.monolithic import (
     MonolithicProblem,
     MonolithicState,
     _FirstOrder,
@@ -248,7 +248,7 @@ def test_record_layout_time_counter_and_envelope():
 
 
 def test_record_names_match_the_cosimulation_series():
-    recording = pytest.importorskip("orchestrator.recording")
+    recording = pytest.importorskip("orchestrator.cosim.recording")
     cosim = recording.channel_names(2)
     assert record_names(fra_problem())[: len(cosim)] == cosim
 

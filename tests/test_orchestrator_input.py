@@ -3,12 +3,12 @@ import zipfile
 
 import pytest
 
-from orchestrator.coupled import CoupledFmus
+from orchestrator.cosim.coupled import CoupledFmus
 from fmu_contact.contact import HertzContact
-from orchestrator.fmu_io import FmuLoadError
+from orchestrator.cosim.fmu_io import FmuLoadError
 from fmu_contact.irregularity import NoIrregularity
-from orchestrator.run import run
-from orchestrator.scenario import Scenario, scenario_from_dict
+from orchestrator.cosim.run import run
+from orchestrator.cosim.scenario import Scenario, scenario_from_dict
 
 
 def test_unknown_toml_keys_name_the_key_and_the_closest_valid_one():
@@ -139,7 +139,7 @@ def test_corrupt_and_non_fmi2_files(fmu_dir, tmp_path):
 def test_an_fmu_side_error_reaches_the_exception_text(fmu_dir):
     """The track FMU rejects a negative mass at initialisation; the exception names the FMI
     function, the status and the FMU's own message (logged through the instance's callback)."""
-    from orchestrator.fmu_io import FmuCallError
+    from orchestrator.cosim.fmu_io import FmuCallError
 
     sc = Scenario(track_fmu=str(fmu_dir / "track.fmu"), vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
                   track_parameters={"n_sleepers": 60, "M_s": -1.0}, end_time=0.01, plots=False)

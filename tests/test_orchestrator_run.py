@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from orchestrator import coupling
-from orchestrator.run import run
-from orchestrator.scenario import IrregularityConfig, Scenario
+from orchestrator.cosim import coupling
+from orchestrator.cosim.run import run
+from orchestrator.cosim.scenario import IrregularityConfig, Scenario
 
 pytestmark = pytest.mark.fmu
 NONE = IrregularityConfig(kind="none")

@@ -1,5 +1,5 @@
-"""The SSP package (orchestrator.ssp): schema, wiring, parameter sets, static start; runs in
-libcosim and with fmpy compared with orchestrator.run(scheme="jacobi") at the same step
+"""The SSP package (orchestrator.interop.ssp): schema, wiring, parameter sets, static start; runs in
+libcosim and with fmpy compared with orchestrator.cosim.run(scheme="jacobi") at the same step
 (forces held: the force-rate wires left out) and, with the force-rate wires (first-order
 hold), with the orchestrator's implicit scheme.
 
@@ -23,11 +23,11 @@ from fmpy.ssp.ssd import find_components, read_ssd, read_ssv, validate_tree
 from lxml import etree
 
 from fmu_contact.contact import HertzContact
-from orchestrator.layer_params import subballast_parameters
-from orchestrator.materials import DAR1_5, HMA_RFI
-from orchestrator.run import run
-from orchestrator.scenario import IrregularityConfig, Scenario
-from orchestrator.ssp import (
+from orchestrator.asphalt.layer_params import subballast_parameters
+from orchestrator.asphalt.materials import DAR1_5, HMA_RFI
+from orchestrator.cosim.run import run
+from orchestrator.cosim.scenario import IrregularityConfig, Scenario
+from orchestrator.interop.ssp import (
     DEFAULT_CASE,
     DEFAULT_SSP_STEP,
     SspCase,

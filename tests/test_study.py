@@ -8,14 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import study
-from orchestrator.layer_params import subballast_parameters
-from orchestrator.materials import DAR1_5, HMA_RFI
-from orchestrator.study import (
+from orchestrator.experiments import study
+from orchestrator.asphalt.layer_params import subballast_parameters
+from orchestrator.asphalt.materials import DAR1_5, HMA_RFI
+from orchestrator.experiments.study import (
     ELEMENTS, METRICS, CaseStat, Comparison, StudySettings, case_name, evaluate_claims, make_tasks,
     paired_relative, run_case, run_study, study_cases, study_settings,
 )
-from orchestrator.study_report import REPORT_SECTIONS
+from orchestrator.experiments.study_report import REPORT_SECTIONS
 
 
 # --------------------------------------------------------------------------- cases and tasks
@@ -296,7 +296,7 @@ def test_cli_exits_0_when_claims_fail_and_prints_the_report_path(monkeypatch, ca
         paths = {"report.md": tmp_path / "report.md"}
 
         def claims_table(self):
-            from orchestrator.study_report import claims_text
+            from orchestrator.experiments.study_report import claims_text
 
             return claims_text(claims)
 

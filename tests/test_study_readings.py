@@ -7,12 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import study
-from orchestrator.study import (
+from orchestrator.experiments import study
+from orchestrator.experiments.study import (
     CLAIM_TEXT, DEFLECTION_FORCE, ELEMENTS, METRICS, READINGS, Comparison, StudyResult, StudySettings,
     distinct_settings, evaluate_readings, run_settings, run_study, study_cases,
 )
-from orchestrator.study_report import DOC_BLOCKS, REPORT_SECTIONS, doc_blocks, write_report
+from orchestrator.experiments.study_report import DOC_BLOCKS, REPORT_SECTIONS, doc_blocks, write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,7 +41,7 @@ def test_robust_requires_margin_above_numerical_and_statistical_error(value, se,
 
 
 def _summary(case, r, variant="standard", readings=True, step=2e-3, modes=640):
-    """A run summary as orchestrator.run writes it, with the gravity readings of the track FMU."""
+    """A run summary as orchestrator.cosim.run writes it, with the gravity readings of the track FMU."""
     ocl = case == "ocl"
     dar = case.startswith("dar")
     f_train = 13.0e3 * (1.02 if ocl else 1.0) * (1.003 if dar else 1.0) * (1 + 0.01 * r)
@@ -206,7 +206,7 @@ def test_docs_generated_blocks_exist_and_match_the_stored_digest():
 
 def test_doc_blocks_from_a_study_json_name_every_claim(tmp_path):
     res = _result(tmp_path)
-    from orchestrator.results import jsonable
+    from orchestrator.cosim.results import jsonable
 
     data = json.loads(json.dumps(jsonable(study.study_data(res)), default=str))
     a = doc_blocks(None, data)

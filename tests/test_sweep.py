@@ -1,4 +1,4 @@
-"""Sweeps on Dask (orchestrator/sweep.py, parallel.py, sweep_cli.py): same numbers as one-by-one
+"""Sweeps on Dask (orchestrator/experiments/sweep.py, parallel.py, sweep_cli.py): same numbers as one-by-one
 runs, failures recorded, interrupt and resume, an external scheduler, plots, the sweep file."""
 import csv
 import json
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.sweep import (
+from orchestrator.experiments.sweep import (
     OUTPUTS, load_sweep, plan_sweep, plot_sweep, read_summary, run_case_task, run_sweep, sweep_from_dict,
 )
 from orchestrator.sweep_cli import main as sweep_main
@@ -65,7 +65,7 @@ def _write_sweep_toml(path: Path, base: dict, axes: dict) -> Path:
 @pytest.fixture(scope="module")
 def executor():
     """One embedded LocalCluster with 2 single-threaded worker processes for the module."""
-    from orchestrator.parallel import DaskExecutor
+    from orchestrator.experiments.parallel import DaskExecutor
 
     with DaskExecutor(workers=2) as ex:
         yield ex
@@ -138,7 +138,7 @@ def test_case_ids_are_stable_content_based_and_deduplicated(fmu_dir, tmp_path):
 
 @pytest.mark.fmu
 def test_sweep_on_two_workers_matches_one_by_one_runs(fmu_dir, tmp_path, executor):
-    from orchestrator.run import run
+    from orchestrator.cosim.run import run
 
     spec = sweep_from_dict(_four_cases(fmu_dir))
     out = tmp_path / "sweep"
@@ -249,7 +249,7 @@ def test_sweep_on_an_existing_scheduler_ships_the_fmus_as_bytes(fmu_dir, tmp_pat
     # the task needs no shared path: the client's FMU paths do not exist; the bytes come with the task
     spec = sweep_from_dict({"base": _base(fmu_dir), "axes": {"speed": [25.0]}})
     case = plan_sweep(spec).cases[0]
-    from orchestrator.sweep import _scenario_kwargs
+    from orchestrator.experiments.sweep import _scenario_kwargs
 
     kw = _scenario_kwargs(case.scenario)
     kw.update(track_fmu="/nonexistent/client/track.fmu", vehicle_fmu="/nonexistent/client/vehicle.fmu")

@@ -3,7 +3,7 @@
 The run is planned and checked before any FMU steps (vehicle on the track for the whole run,
 irregularity covering it), starts from the coupled static equilibrium, steps with the chosen
 coupling scheme at a fixed communication step (t = t0 + k h), records through a
-:class:`~orchestrator.recording.Recorder`, and always returns a Result — completed, interrupted
+:class:`~orchestrator.cosim.recording.Recorder`, and always returns a Result — completed, interrupted
 (Ctrl-C) or failed (blow-up, FMU error) — with the reason in its summary.
 """
 from __future__ import annotations
@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
-from orchestrator.coupled import CoupledFmus
-from orchestrator.coupling import make_scheme, shortest_wavelength
-from orchestrator.fmu_io import read_description
+from orchestrator.cosim.coupled import CoupledFmus
+from orchestrator.cosim.coupling import make_scheme, shortest_wavelength
+from orchestrator.cosim.fmu_io import read_description
 from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
-from orchestrator.recording import Recorder
-from orchestrator.results import Result, versions
-from orchestrator.scenario import Scenario, as_dict
+from orchestrator.cosim.recording import Recorder
+from orchestrator.cosim.results import Result, versions
+from orchestrator.cosim.scenario import Scenario, as_dict
 
 
 class BlowUp(RuntimeError):

@@ -1,6 +1,6 @@
 """The monolithic reference for a Scenario: same physics modules, no FMUs.
 
-Builds :class:`~orchestrator.monolithic.MonolithicProblem` from the same parameter values the
+Builds :class:`~orchestrator.reference.monolithic.MonolithicProblem` from the same parameter values the
 FMUs would use (their modelDescription defaults plus the scenario's overrides), the same
 irregularity (with the same fade-in) and the same pass plan, so that a co-simulation result
 and the reference can be compared number for number. Works for this project's vehicle FMUs
@@ -15,10 +15,10 @@ import numpy as np
 
 from fmu_track.model import TrackModel, TrackParameters
 from fmu_contact.contact import HertzContact, hertz_coefficient
-from orchestrator.fmu_io import read_description
-from orchestrator.monolithic import MonolithicProblem, solve_fixed_step
-from orchestrator.run import make_profile, plan_pass, ramped, track_geometry
-from orchestrator.scenario import Scenario
+from orchestrator.cosim.fmu_io import read_description
+from orchestrator.reference.monolithic import MonolithicProblem, solve_fixed_step
+from orchestrator.cosim.run import make_profile, plan_pass, ramped, track_geometry
+from orchestrator.cosim.scenario import Scenario
 
 _VEHICLES = {
     "RailtrackVehicleAln668": ("fmu_vehicle.railtrack_vehicle_aln668", "RailtrackVehicleAln668"),

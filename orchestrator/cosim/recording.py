@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from orchestrator.coupled import TRACK_PROBES
+from orchestrator.cosim.coupled import TRACK_PROBES
 
 WHEEL_CHANNELS = ("contact_force", "wheel_displacement", "rail_displacement", "irregularity", "wheel_x")
 UNITS = {"contact_force": "N", "wheel_displacement": "m", "rail_displacement": "m", "irregularity": "m",

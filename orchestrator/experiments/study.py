@@ -2,7 +2,7 @@
 
 Cases (the paper's sections 5-7): HMA-RFI and DAR1.5 asphalt sub-ballast beams (track FMU
 ``layer = 1``) at 10, 17 and 25 degC, with m_sb, EI_sb, xi_sb, K_sb, C_sb derived from the
-material at T and the 2 Hz load frequency (:func:`orchestrator.layer_params.subballast_parameters`),
+material at T and the 2 Hz load frequency (:func:`orchestrator.asphalt.layer_params.subballast_parameters`),
 and the over-compacted layer OCL (``layer = 2``, the paper's Table 2 = the track FMU's defaults).
 Every case runs the ALn 668 at 25 m/s over FRA class 6 irregularity realisations
 r = 0..R-1 drawn with one seed, so all cases see the same profiles (common random numbers)
@@ -10,12 +10,12 @@ and case differences can be judged on per-realisation paired differences.
 
 API::
 
-    from orchestrator.study import run_study
+    from orchestrator.experiments.study import run_study
     res = run_study("results/study", quick=True)   # -> StudyResult; files in results/study/
     for c in res.claims: print(c.key, c.status)
 
 One run is the plain top-level function :func:`run_case` (dict in, dict out), so any executor
-can take it; :func:`run_study` runs them on a dask.distributed LocalCluster (``orchestrator.parallel``). Files written:
+can take it; :func:`run_study` runs them on a dask.distributed LocalCluster (``orchestrator.experiments.parallel``). Files written:
 ``summary.csv``, ``runs.csv``, ``study.json``, ``figure6_deflections.png``,
 ``figure6d_subgrade_force.png``, ``figure7_accelerations.png``, ``report.md`` and
 ``runs/<case>_r<k>/summary.json`` (+ ``series.csv``). See ``docs/study.md``.
@@ -35,9 +35,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from orchestrator.layer_params import SubballastParameters
+    from orchestrator.asphalt.layer_params import SubballastParameters
 
-from orchestrator.cases import LOAD_FREQUENCY_HZ, MATERIALS, OCL, PAPER_CASES, TEMPERATURES, TrackCase  # noqa: E402
+from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, MATERIALS, OCL, PAPER_CASES, TEMPERATURES, TrackCase  # noqa: E402
 
 __all__ = [
     "ELEMENTS", "METRICS", "MATERIALS", "TEMPERATURES", "LOAD_FREQUENCY_HZ", "FMU_NAMES",
@@ -139,8 +139,8 @@ class Case:
     preset name or None (OCL); temperature_c [degC] or None; layer: track FMU ``layer``
     (1 asphalt beam, 2 lumped OCL); track_parameters: every track FMU parameter the case sets
     (the catalogue's and the study's common ones); subballast: the
-    :class:`~orchestrator.layer_params.SubballastParameters` used (asphalt only); track_case:
-    the :class:`~orchestrator.cases.TrackCase` of the catalogue it is made from.
+    :class:`~orchestrator.asphalt.layer_params.SubballastParameters` used (asphalt only); track_case:
+    the :class:`~orchestrator.experiments.cases.TrackCase` of the catalogue it is made from.
     """
 
     name: str
@@ -171,7 +171,7 @@ def case_name(material: str | None, temperature_c: float | None) -> str:
 
 
 def study_cases(quick: bool, settings: StudySettings | None = None) -> list[Case]:
-    """The seven cases of the catalogue (:data:`orchestrator.cases.PAPER_CASES`), with the
+    """The seven cases of the catalogue (:data:`orchestrator.experiments.cases.PAPER_CASES`), with the
     study's common track parameters (N, zone, modes of ``settings``; ``quick`` picks the
     default settings)."""
     st = settings if settings is not None else study_settings(quick)
@@ -188,7 +188,7 @@ def study_cases(quick: bool, settings: StudySettings | None = None) -> list[Case
 
 def _scenario(kw: dict):
     """The Scenario of a task's scenario dict."""
-    from orchestrator.scenario import IrregularityConfig, Scenario
+    from orchestrator.cosim.scenario import IrregularityConfig, Scenario
 
     kw = dict(kw)
     kw["irregularity"] = IrregularityConfig(**kw["irregularity"])
@@ -359,10 +359,10 @@ def run_case(case_dict: dict) -> dict:
            "status": "error", "reason": "", "wall_time": _NAN, "simulated_time": _NAN,
            "run_dir": case_dict.get("run_dir"), **{k: _NAN for k in METRICS}}
     try:
-        from orchestrator.run import run
+        from orchestrator.cosim.run import run
 
         # a bad track parameter fails at the FMU's initialisation, before any step, with the
-        # FMU's own message in the reason (orchestrator.fmu_io.FmuCallError)
+        # FMU's own message in the reason (orchestrator.cosim.fmu_io.FmuCallError)
         result = run(_scenario(case_dict["scenario"]))
         s = result.summary
         row.update(status=s["status"], reason=s.get("reason", ""), simulated_time=float(s["simulated_time"]))
@@ -899,7 +899,7 @@ class StudyResult:
 
     def claims_table(self) -> str:
         """Plain-text claims table (for the terminal)."""
-        from orchestrator.study_report import claims_text
+        from orchestrator.experiments.study_report import claims_text
 
         return claims_text(self.claims, self.claims_reading)
 
@@ -907,9 +907,9 @@ class StudyResult:
 def _snapshot_fmus(fmu_dir: Path, out_dir: Path) -> tuple[Path, dict]:
     """Build the FMUs into fmu_dir if missing, copy them to out_dir/fmus (one FMU version
     for every run even if fmu_dir is rebuilt meanwhile) and return (folder, {name: GUID})."""
-    from orchestrator.fmu_io import read_description
+    from orchestrator.cosim.fmu_io import read_description
 
-    from orchestrator.build_all import build_all, stale_fmus
+    from orchestrator.cosim.build_all import build_all, stale_fmus
 
     fmu_dir = Path(fmu_dir)
     if any(not (fmu_dir / n).is_file() for n in FMU_NAMES) or set(stale_fmus(fmu_dir)) & {fmu_dir / n for n in FMU_NAMES}:
@@ -929,7 +929,7 @@ def _task_key(t: dict) -> str:
 
 def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict], str]:
     """Run the tasks in this process (workers == 1) or on a dask.distributed LocalCluster of
-    ``workers`` single-threaded processes (orchestrator.parallel, the sweep machinery; Dask
+    ``workers`` single-threaded processes (orchestrator.experiments.parallel, the sweep machinery; Dask
     retries a task whose worker dies, then reports it). Returns (rows, stop_reason): on
     Ctrl-C the pending runs are cancelled and the completed rows are returned with the reason."""
     from tqdm import tqdm
@@ -947,7 +947,7 @@ def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict
             for t in tasks:
                 done(run_case(t))
             return rows, ""
-        from orchestrator.parallel import DaskExecutor, Job
+        from orchestrator.experiments.parallel import DaskExecutor, Job
 
         by_key = {_task_key(t): t for t in tasks}
         with DaskExecutor(workers=workers) as ex, ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
@@ -980,7 +980,7 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     """
     from dataclasses import replace
 
-    from orchestrator.study_report import write_figures, write_report
+    from orchestrator.experiments.study_report import write_figures, write_report
 
     t0 = time.perf_counter()
     out = Path(out_dir)
@@ -1045,8 +1045,8 @@ def _stats_json(stats: dict | None) -> dict | None:
 
 def study_data(res: StudyResult) -> dict:
     """Everything study.json holds except the per-run rows (the input of the docs' generated
-    blocks, ``orchestrator.study_report.doc_blocks``)."""
-    from orchestrator.study_report import claims_measured
+    blocks, ``orchestrator.experiments.study_report.doc_blocks``)."""
+    from orchestrator.experiments.study_report import claims_measured
 
     def r_json(name, r):
         return {"description": READINGS[name], "available": r["available"], "all_claims_hold": r["all_hold"],
@@ -1089,7 +1089,7 @@ def study_data(res: StudyResult) -> dict:
 
 def _write_json(res: StudyResult, path: Path) -> Path:
     data = {**study_data(res), "rows": res.rows}
-    from orchestrator.results import jsonable
+    from orchestrator.cosim.results import jsonable
 
     path.write_text(json.dumps(jsonable(data), indent=2, default=str), encoding="utf-8")
     return path

@@ -32,7 +32,7 @@
 **Static start.** An external master cannot run the orchestrator's static start (which reads
 the vehicle's static loads, solves the track under them, then sets the wheel start
 displacements). It is computed offline here with the orchestrator's own code
-(:class:`~orchestrator.coupled.CoupledFmus` on the same FMUs and parameters) and written into
+(:class:`~orchestrator.cosim.coupled.CoupledFmus` on the same FMUs and parameters) and written into
 each case's parameter set:
 
 - vehicle: ``x0``, ``speed``, ``wheel[j].displacement_start`` = z_r0 + z_0 + (P_s/C_H)^(2/3),
@@ -49,7 +49,7 @@ each case's parameter set:
   load to the track's static solve), ``speed`` (for the irregularity's rate in
   ``contact[j].force_rate``), and input start values z_w0, z_r0, x_j and zero velocities.
 
-Then every FMU starts in the same equilibrium as in ``orchestrator.run``: at t0 each contact
+Then every FMU starts in the same equilibrium as in ``orchestrator.cosim.run``: at t0 each contact
 force equals its static load and nothing accelerates.
 
 **External masters are plain Jacobi.** libcosim's fixed-step algorithm (and fmpy's
@@ -59,7 +59,7 @@ The contact FMU sits between the vehicle/track outputs and their force inputs, s
 delay) instead of t_k as in the orchestrator's ``jacobi``. :func:`run_fmpy_master` runs the
 same SSP with a Jacobi master that propagates the direct feedthrough (repeats the exchange
 until nothing changes): with ``force_rates=False`` (the rate wires left out) it reproduces
-``orchestrator.run(scheme="jacobi")``; with the rate wires it is a first-order-hold Jacobi
+``orchestrator.cosim.run(scheme="jacobi")``; with the rate wires it is a first-order-hold Jacobi
 master, P(t) = P_k + (dP/dt)_k (t - t_k) over [t_k, t_k+1] (docs/toolchains.md, "Accuracy").
 """
 from __future__ import annotations
@@ -79,11 +79,11 @@ import numpy as np
 
 from fmu_contact.build import CONTACT_FMU, build_contact_fmu
 from fmu_contact.contact import HertzContact, hertz_coefficient
-from orchestrator.coupled import CoupledFmus, indexed_count
-from orchestrator.fmu_io import read_description
-from orchestrator.cases import LOAD_FREQUENCY_HZ, PAPER_CASES, TrackCase
-from orchestrator.run import make_profile, plan_pass, ramped, track_geometry
-from orchestrator.scenario import Scenario
+from orchestrator.cosim.coupled import CoupledFmus, indexed_count
+from orchestrator.cosim.fmu_io import read_description
+from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, PAPER_CASES, TrackCase
+from orchestrator.cosim.run import make_profile, plan_pass, ramped, track_geometry
+from orchestrator.cosim.scenario import Scenario
 
 NS_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 NS_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -104,7 +104,7 @@ _UNITS = {"m": {"m": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "m/s": {"m": 1, "s": -
 @dataclass(frozen=True)
 class SspCase:
     """A named track variant: ``track_parameters`` override the scenario's (FMU names, SI);
-    ``track_case``: the :class:`~orchestrator.cases.TrackCase` of the catalogue it is made from."""
+    ``track_case``: the :class:`~orchestrator.experiments.cases.TrackCase` of the catalogue it is made from."""
 
     name: str
     track_parameters: Mapping[str, float | int]
@@ -113,7 +113,7 @@ class SspCase:
 
 
 def standard_cases(load_frequency_hz: float = LOAD_FREQUENCY_HZ) -> tuple[SspCase, ...]:
-    """The catalogue's cases (:data:`orchestrator.cases.PAPER_CASES`): HMA-RFI and DAR1.5
+    """The catalogue's cases (:data:`orchestrator.experiments.cases.PAPER_CASES`): HMA-RFI and DAR1.5
     sub-ballast at 10/17/25 degC (parameters at ``load_frequency_hz`` [Hz]) and the OCL."""
     return tuple(
         SspCase(tc.ssp_name, tc.track_parameters(load_frequency_hz),
@@ -148,7 +148,7 @@ class StaticStart:
 
 
 def compute_static_start(sc: Scenario) -> StaticStart:
-    """The orchestrator's static start for ``sc`` (same code path as ``orchestrator.run``).
+    """The orchestrator's static start for ``sc`` (same code path as ``orchestrator.cosim.run``).
 
     Instantiates the scenario's track and vehicle FMUs with fmpy, reads the vehicle's static
     loads, solves the track under them, adds the Hertz compression; ValueError for a scenario
@@ -217,7 +217,7 @@ def component_parameters(sc: Scenario, start: StaticStart, n_loads: int) -> dict
 
 def vehicle_wheel_count(vehicle_fmu: Path) -> int:
     """Wheel count of a vehicle FMU from its modelDescription (docs/interface.md)."""
-    from orchestrator.coupled import WHEEL_QUANTITIES
+    from orchestrator.cosim.coupled import WHEEL_QUANTITIES
 
     names = {v.name for v in read_description(vehicle_fmu).modelVariables}
     n = indexed_count(names, "wheel", WHEEL_QUANTITIES)
@@ -307,7 +307,7 @@ def system_structure_xml(name: str, sources: Mapping[str, str], variables: Mappi
     ``variables``: component -> modelVariables by name; ``bindings``: component -> .ssv path."""
     root = ET.Element("ssd:SystemStructureDescription", {
         "xmlns:ssd": NS_SSD, "xmlns:ssc": NS_SSC, "xmlns:ssv": NS_SSV, "xmlns:osp": NS_OSP,
-        "version": "1.0", "name": name, "generationTool": "railtrack-cosim (orchestrator.ssp)"})
+        "version": "1.0", "name": name, "generationTool": "railtrack-cosim (orchestrator.interop.ssp)"})
     system = ET.SubElement(root, "ssd:System", {"name": "root", "description": description} if description
                            else {"name": "root"})
     elements = ET.SubElement(system, "ssd:Elements")

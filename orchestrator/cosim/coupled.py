@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_contact.contact import HertzContact
-from orchestrator.fmu_io import FmuLoadError, FmuSlave
+from orchestrator.cosim.fmu_io import FmuLoadError, FmuSlave
 from fmu_contact.irregularity import Profile
 
 WHEEL_QUANTITIES = ("force", "displacement", "velocity", "x", "static_force")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.recording import UNITS
+from orchestrator.cosim.recording import UNITS
 
 LAYERS = ("rail", "sleeper", "ballast", "layer3")
 
@@ -61,7 +61,7 @@ class Result:
                    np.empty((0, len(names))), delimiter=",", header=header, comments="", fmt="%.10g")
         paths[1].write_text(json.dumps(jsonable(self.summary), indent=2), encoding="utf-8")
         if plots and len(self.series) > 1:
-            from orchestrator.plots import plot_result
+            from orchestrator.cosim.plots import plot_result
 
             paths += plot_result(self, out)
         return paths

@@ -1,4 +1,4 @@
-"""Figures and ``report.md`` of the study (:mod:`orchestrator.study`); matplotlib with Agg.
+"""Figures and ``report.md`` of the study (:mod:`orchestrator.experiments.study`); matplotlib with Agg.
 
 Figures (bars = mean over the completed realisations, error bars = sample std):
 ``figure6_deflections.png`` (max deflection per element, one panel per temperature, OCL as
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.study import (
+from orchestrator.experiments.study import (
     CLAIM_TEXT, DEFLECTION_FORCE, ELEMENTS, GRAVITY_READINGS, HEADLINE_READING, METRICS, READINGS,
     TEMPERATURES, ClaimResult, Comparison, run_label,
 )
@@ -248,7 +248,7 @@ def _val(v) -> str:
 
 
 def setting_text(groups, fmt=_val, max_runs: int = 4) -> str:
-    """Text of one setting from :func:`orchestrator.study.distinct_settings` groups: the value
+    """Text of one setting from :func:`orchestrator.experiments.study.distinct_settings` groups: the value
     if every run used the same, else the distinct values with the runs that used them."""
     if not groups:
         return "– (not recorded by the runs)"
@@ -267,7 +267,7 @@ def _single(groups):
 
 
 def _case_groups(res, case: str, key: str):
-    from orchestrator.study import distinct_settings, settings_by_run
+    from orchestrator.experiments.study import distinct_settings, settings_by_run
 
     per = {k: v for k, v in settings_by_run(res.rows).items() if k.startswith(case + "_")}
     return distinct_settings(per).get(key)
@@ -278,7 +278,7 @@ def _scenario_section(res) -> list[str]:
 
     rs = res.run_settings
     std, ref = rs["standard"], rs["refined"]
-    from orchestrator.study import distinct_settings, settings_by_run
+    from orchestrator.experiments.study import distinct_settings, settings_by_run
 
     rough = distinct_settings({k: v for k, v in settings_by_run(res.rows).items() if not k.endswith("_smooth")})
 
@@ -350,14 +350,14 @@ def _scenario_section(res) -> list[str]:
         lines.append("")
     elif not res.settings.refined:
         lines += ["Refined runs: **skipped** (quick mode): no numerical-error estimate in this report (§8).", ""]
-    lines += ["Study request (`orchestrator.study.StudySettings`; None = left to the scenario or FMU; what "
+    lines += ["Study request (`orchestrator.experiments.study.StudySettings`; None = left to the scenario or FMU; what "
               "the runs used is the table above): " + ", ".join(f"{k} = {v}" for k, v in asdict(res.settings).items()),
               ""]
     return lines
 
 
 def _inputs_section(res) -> list[str]:
-    from orchestrator.layer_params import TrackGeometry
+    from orchestrator.asphalt.layer_params import TrackGeometry
 
     lines = [REPORT_SECTIONS[1], "",
              "Asphalt sub-ballast (track FMU `layer = 1`), derived by `layer_params.subballast_parameters` "

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from orchestrator.materials import AsphaltMaterial
+from orchestrator.asphalt.materials import AsphaltMaterial
 
 __all__ = [
     "TrackGeometry",

@@ -9,7 +9,7 @@ needs (FMU bytes) goes to the workers once with :meth:`DaskExecutor.share`.
 
 ::
 
-    from orchestrator.parallel import DaskExecutor, Job
+    from orchestrator.experiments.parallel import DaskExecutor, Job
 
     with DaskExecutor(workers=2) as ex:
         fmu = ex.share(Path("build/track.fmu").read_bytes())

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from orchestrator.coupled import CoupledFmus
+from orchestrator.cosim.coupled import CoupledFmus
 
 
 class CouplingScheme:

@@ -6,7 +6,7 @@ sub-ballast track, ALn 668 at 90 km/h, FRA class 6)::
     scheme = "implicit"        # jacobi | extrapolated | implicit
     step = 2e-3                # communication step [s]; default: jacobi 1e-5, extrapolated 1e-4,
                                # implicit 1.5e-4, or for smooth excitation 20 steps per shortest
-                               # wavelength up to 2e-3 (orchestrator/coupling.py)
+                               # wavelength up to 2e-3 (orchestrator/cosim/coupling.py)
     interpolate_inputs = true  # continuous loads: FMUs that can interpolate inputs get the
                                # forces' rate and the loads' speed inside each step; false
                                # holds each step's mean force at the step's start position
@@ -54,7 +54,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from orchestrator.coupling import SCHEMES, make_scheme
+from orchestrator.cosim.coupling import SCHEMES, make_scheme
 
 DEFAULT_N_SLEEPERS = 160
 MODES_PER_SLEEPER = 4  # default K/N and K~/N of a scenario (see Scenario.__post_init__)

@@ -3,7 +3,7 @@
 A sweep file (TOML, full reference in ``docs/sweeps.md``)::
 
     mode = "product"                # product of [axes] (default) | "cases": the [[cases]] list
-    [base]                          # fixed settings in the scenario schema (orchestrator/scenario.py),
+    [base]                          # fixed settings in the scenario schema (orchestrator/cosim/scenario.py),
     end_time = 0.3                  # paths relative to the sweep file
     [base.track]
     fmu = "../build/track.fmu"
@@ -23,7 +23,7 @@ A sweep file (TOML, full reference in ``docs/sweeps.md``)::
 
 API::
 
-    from orchestrator.sweep import load_sweep, run_sweep, plot_sweep
+    from orchestrator.experiments.sweep import load_sweep, run_sweep, plot_sweep
     res = run_sweep(load_sweep("examples/sweep_small.toml"), "results/sweep/small", workers=2)
     res.rows                        # one dict per case: swept settings, outputs, status
     plot_sweep("results/sweep/small", ["max_subgrade_force"], "speed", "track_case")
@@ -55,8 +55,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
-from orchestrator.cases import LOAD_FREQUENCY_HZ, OCL, TRACK_CASES, TrackCase, resolve_material
-from orchestrator.scenario import (
+from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, OCL, TRACK_CASES, TrackCase, resolve_material
+from orchestrator.cosim.scenario import (
     _SECTIONS, _TOP, IrregularityConfig, Scenario, as_dict, read_toml, scenario_from_dict, unknown_key,
 )
 
@@ -379,7 +379,7 @@ def case_scenario(spec: SweepSpec, settings: dict) -> Scenario:
     """The checked Scenario of one case (ValueError naming the setting if invalid)."""
     data = copy.deepcopy(spec.base)
     tc = settings.get("track_case")
-    if tc is not None:  # the catalogue's case (orchestrator.cases), at the swept temperature
+    if tc is not None:  # the catalogue's case (orchestrator.experiments.cases), at the swept temperature
         f = settings.get("load_frequency")
         case = TrackCase(tc, None if tc == OCL else float(settings["temperature"]))
         for k, v in case.track_parameters(LOAD_FREQUENCY_HZ if f is None else float(f)).items():
@@ -398,7 +398,7 @@ def case_scenario(spec: SweepSpec, settings: dict) -> Scenario:
         _put(data, _axis_target(key, "[axes]"), value)
     label = ", ".join(f"{k} = {v}" for k, v in settings.items() if v is not None)
     # parameter names are checked against the FMUs' own variables in plan_sweep, values by the
-    # FMUs at initialisation (their messages travel with the error: orchestrator.fmu_io)
+    # FMUs at initialisation (their messages travel with the error: orchestrator.cosim.fmu_io)
     return scenario_from_dict(data, source=f"{spec.source}: {label}", base_dir=spec.base_dir)
 
 
@@ -414,7 +414,7 @@ def file_identity(path: str, data: bytes) -> str:
     if str(path).endswith(".fmu"):
         from fmu_common.build import fmu_config
 
-        from orchestrator.fmu_io import read_description
+        from orchestrator.cosim.fmu_io import read_description
 
         cfg = fmu_config(Path(path))
         if cfg.get("source_hash"):
@@ -465,7 +465,7 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
     kept with ``error`` set (recorded as failed by :func:`run_sweep`). Duplicate runs (same
     case id, e.g. the OCL at several temperatures) are kept once.
     """
-    from orchestrator.fmu_io import read_description
+    from orchestrator.cosim.fmu_io import read_description
 
     file_data: dict[str, bytes] = {}
     digests: dict[str, str] = {}
@@ -571,7 +571,7 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
            "wall_time": _NAN, "simulated_time": _NAN, "worker": f"{socket.gethostname()}:{os.getpid()}",
            "files": {}}
     try:
-        from orchestrator.run import run
+        from orchestrator.cosim.run import run
 
         with tempfile.TemporaryDirectory(prefix="railtrack-case-") as tmp:
             tmp = Path(tmp)
@@ -715,7 +715,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
               plots: bool = True, on_result: Callable[[dict], None] | None = None) -> SweepResult:
     """Run every case of ``spec`` not yet completed in ``out_dir``; never raises for a case.
 
-    scheduler / workers: see :class:`~orchestrator.parallel.DaskExecutor` (default: a
+    scheduler / workers: see :class:`~orchestrator.experiments.parallel.DaskExecutor` (default: a
     LocalCluster with one worker process per core); executor: a started DaskExecutor to use
     instead (left open). strict: raise ValueError before running anything if a case is invalid
     (default: record it as failed and go on). force: rerun completed cases too. plots: the
@@ -725,7 +725,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
     """
     from contextlib import nullcontext
 
-    from orchestrator.parallel import DaskExecutor, Job
+    from orchestrator.experiments.parallel import DaskExecutor, Job
 
     t0 = time.perf_counter()
     out_dir = Path(out_dir)

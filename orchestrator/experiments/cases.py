@@ -3,7 +3,7 @@ export all take their cases and constants from here.
 
 A case is an asphalt sub-ballast material at a temperature (track FMU ``layer = 1``, its
 beam and link parameters derived from the material's master curve at the load frequency,
-:func:`orchestrator.layer_params.subballast_parameters`) or the over-compacted layer (``layer
+:func:`orchestrator.asphalt.layer_params.subballast_parameters`) or the over-compacted layer (``layer
 = 2`` with the track FMU's defaults, the paper's Table 2).
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 LOAD_FREQUENCY_HZ = 2.0
 """Sub-ballast load frequency at 90 km/h [Hz] (the paper, section 6)."""
 MATERIALS = ("HMA-RFI", "DAR1.5")
-"""The asphalt mixes of the paper (Table 1), names of :mod:`orchestrator.materials` presets."""
+"""The asphalt mixes of the paper (Table 1), names of :mod:`orchestrator.asphalt.materials` presets."""
 TEMPERATURES = (10.0, 17.0, 25.0)
 """The four-point-bending test temperatures [degC] (the paper, section 5)."""
 OCL = "OCL"
@@ -74,11 +74,11 @@ class TrackCase:
         return f"{self.material} asphalt sub-ballast at {self.temperature_c:g} degC"
 
     def subballast(self, load_frequency_hz: float = LOAD_FREQUENCY_HZ):
-        """The derived :class:`~orchestrator.layer_params.SubballastParameters` (None for the OCL)."""
+        """The derived :class:`~orchestrator.asphalt.layer_params.SubballastParameters` (None for the OCL)."""
         if self.is_reference:
             return None
-        from orchestrator.layer_params import subballast_parameters
-        from orchestrator.materials import get_preset
+        from orchestrator.asphalt.layer_params import subballast_parameters
+        from orchestrator.asphalt.materials import get_preset
 
         return subballast_parameters(get_preset(self.material), float(self.temperature_c), load_frequency_hz)
 
@@ -96,7 +96,7 @@ PAPER_CASES = tuple(TrackCase(m, t) for m in MATERIALS for t in TEMPERATURES) + 
 def resolve_material(name: str, where: str = "track_case") -> str:
     """The :data:`TRACK_CASES` name matching ``name`` regardless of case and punctuation
     (``hma_rfi`` -> ``HMA-RFI``); ValueError with the closest name otherwise."""
-    from orchestrator.scenario import did_you_mean
+    from orchestrator.cosim.scenario import did_you_mean
 
     def norm(s: str) -> str:
         return "".join(ch for ch in s.lower() if ch.isalnum())

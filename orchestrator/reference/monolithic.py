@@ -1,6 +1,6 @@
 """Monolithic reference solution of the coupled vehicle-track problem (no FMI).
 
-The co-simulation (``orchestrator.coupling``) is verified against this module: the same track
+The co-simulation (``orchestrator.cosim.coupling``) is verified against this module: the same track
 physics (:class:`fmu_track.model.TrackModel`), vehicle (:class:`fmu_vehicle.linear.LinearVehicle`),
 Hertz contact and irregularity, assembled into ONE system and integrated without any coupling
 splitting. Equations, algorithm, accuracy and cost: ``docs/monolithic.md``.
@@ -54,7 +54,7 @@ from fmu_track.model import Envelope, TrackModel, TrackParameters, TrackState
 from fmu_vehicle.linear import LinearVehicle
 from fmu_contact.contact import ContactMonitor, HertzContact
 from fmu_contact.irregularity import Profile
-from orchestrator.results import gravity_summary
+from orchestrator.cosim.results import gravity_summary
 
 __all__ = [
     "MonolithicProblem",

@@ -1,0 +1,1 @@
+"""Interoperability with other FMI tools: SSP export and external runners."""

@@ -1,0 +1,1 @@
+"""The monolithic reference solver (no FMUs) and its construction from a scenario."""

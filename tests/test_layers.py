@@ -1,0 +1,49 @@
+"""Imports point down the layers: physics (fmu_*, orchestrator.asphalt) <- FMI glue
+(fmu_common) and the master (orchestrator.cosim) <- the reference solver <- experiments <-
+interoperability <- the command line (orchestrator/*.py at the top of the package)."""
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RANK = {
+    "fmu_common": 0, "fmu_track": 0, "fmu_vehicle": 0, "fmu_contact": 0, "orchestrator.asphalt": 0,
+    "orchestrator.cosim": 1, "orchestrator.reference": 2, "orchestrator.experiments": 3,
+    "orchestrator.interop": 4, "orchestrator": 5,
+}
+
+
+def _layer(module: str) -> str | None:
+    parts = module.split(".")
+    for n in (2, 1):
+        key = ".".join(parts[:n])
+        if key in RANK and (n == 2 or key != "orchestrator" or len(parts) == 1 or
+                            ".".join(parts[:2]) not in RANK):
+            return key
+    return None
+
+
+def _imports(path: Path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield node.lineno, a.name
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield node.lineno, node.module
+            for a in node.names:  # "from orchestrator import x" names a module of that package
+                yield node.lineno, f"{node.module}.{a.name}"
+
+
+def test_no_import_points_up_a_layer():
+    bad = []
+    for pkg in ("fmu_common", "fmu_track", "fmu_vehicle", "fmu_contact", "orchestrator"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            mod = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+            here = _layer(mod)
+            for lineno, target in _imports(path):
+                there = _layer(target)
+                if here is None or there is None or there == "orchestrator" and target.count(".") > 1:
+                    continue
+                if RANK[there] > RANK[here]:
+                    bad.append(f"{path.relative_to(ROOT)}:{lineno} ({here}) imports {target} ({there})")
+    assert not bad, "imports pointing up a layer:\n" + "\n".join(bad)
