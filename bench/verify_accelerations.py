@@ -28,7 +28,7 @@ from _common import Timer, default_scenario, ensure_fmus, single_threaded_blas  
 from orchestrator.cosim.run import run  # noqa: E402
 from orchestrator.cosim.scenario import MODES_PER_SLEEPER, DEFAULT_N_SLEEPERS  # noqa: E402
 
-LEVELS = ("rail", "sleeper", "ballast", "layer3")
+from orchestrator.cosim.coupled import TRACK_LAYERS as LEVELS  # noqa: E402
 
 
 def one(fmus: Path, h: float, K: int, interpolate: bool) -> dict:

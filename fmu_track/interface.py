@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 from fmu_common.variables import VarSpec
-from fmu_track.model import GRAVITY, LAYER_ASPHALT, TrackParameters
+from fmu_track.model import GRAVITY, LAYER_ASPHALT, LAYER_KEYS, TrackParameters
 
 DEFAULT_LOADS = 4
-LAYERS = ("rail", "sleeper", "ballast", "layer3")
+LAYERS = LAYER_KEYS  # the four levels of the zone outputs (fmu_track.model)
 _LAYER_TEXT = {
     "rail": "rail (at the probe sleeper)",
     "sleeper": "sleeper",

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description, simulate_fmu
 
-LAYER_OUTPUTS = ("rail", "sleeper", "ballast", "layer3")
+from orchestrator.cosim.coupled import TRACK_LAYERS as LAYER_OUTPUTS  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,8 @@ from fmu_contact.irregularity import Profile
 WHEEL_QUANTITIES = ("force", "displacement", "velocity", "x", "static_force")
 VEHICLE_PARAMETERS = ("x0", "speed")
 LOAD_QUANTITIES = ("x", "force", "displacement", "velocity")
+TRACK_LAYERS = ("rail", "sleeper", "ballast", "layer3")
+"""The track levels of the probe and envelope outputs (docs/interface.md), in this order."""
 TRACK_PROBES = (
     "probe.rail.displacement", "probe.sleeper.displacement", "probe.ballast.displacement",
     "probe.layer3.displacement", "probe.rail.acceleration", "probe.sleeper.acceleration",
@@ -41,11 +43,10 @@ TRACK_ENVELOPES = (
 # optional track outputs (constant after initialisation) and parameters: the static shares of
 # the self-weight, of the asphalt beam's weight and the quasi-static envelope, and the
 # reference of the envelopes; a track FMU without them still runs (summary: train_induced only)
-_LAYER_NAMES = ("rail", "sleeper", "ballast", "layer3")
 TRACK_SHARES = tuple(
-    [f"{g}.{k}.displacement" for g in ("self_weight", "beam_weight") for k in _LAYER_NAMES]
+    [f"{g}.{k}.displacement" for g in ("self_weight", "beam_weight") for k in TRACK_LAYERS]
     + ["self_weight.subgrade_force", "beam_weight.subgrade_force"]
-    + [f"quasi_static.{k}.max_displacement" for k in _LAYER_NAMES] + ["quasi_static.max_subgrade_force"]
+    + [f"quasi_static.{k}.max_displacement" for k in TRACK_LAYERS] + ["quasi_static.max_subgrade_force"]
 )
 TRACK_GRAVITY_PARAMETERS = ("gravity_reference", "subballast_weight")
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from orchestrator.cosim.recording import UNITS
 
-LAYERS = ("rail", "sleeper", "ballast", "layer3")
+from orchestrator.cosim.coupled import TRACK_LAYERS as LAYERS  # noqa: E402
 
 
 def versions() -> dict:

@@ -49,7 +49,7 @@ __all__ = [
     "reading_statistics", "refined_values", "numerical_errors", "decomposition", "self_weight_estimate",
 ]
 
-ELEMENTS = ("rail", "sleeper", "ballast", "layer3")
+from orchestrator.cosim.coupled import TRACK_LAYERS as ELEMENTS  # noqa: E402
 """Track levels reported by the track FMU's envelopes (layer3 = sub-ballast beam or OCL mass)."""
 FMU_NAMES = ("track.fmu", "vehicle_aln668.fmu")
 

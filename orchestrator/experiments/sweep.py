@@ -82,7 +82,7 @@ AXES: Mapping[str, str] = MappingProxyType({
 
 _TOP_KEYS = ("mode", "name", "base", "axes", "cases", "plots")
 _PLOT_KEYS = ("outputs", "x_axis", "group_by", "enabled")
-_LAYERS = ("rail", "sleeper", "ballast", "layer3")
+from orchestrator.cosim.coupled import TRACK_LAYERS as _LAYERS  # noqa: E402
 
 OUTPUT_UNITS: Mapping[str, str] = MappingProxyType({
     "peak_contact_force": "N", "min_contact_force": "N", "dynamic_amplification": "-",

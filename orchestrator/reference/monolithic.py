@@ -70,7 +70,7 @@ __all__ = [
     "default_probe_and_zone",
 ]
 
-LAYERS = ("rail", "sleeper", "ballast", "layer3")
+from orchestrator.cosim.coupled import TRACK_LAYERS as LAYERS  # noqa: E402
 WHEEL_CHANNELS = ("contact_force", "wheel_displacement", "rail_displacement", "irregularity", "wheel_x")
 
 
