@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         print("stale generated blocks in: " + ", ".join(stale) if stale else "generated blocks are current")
         return 1 if stale else 0
     if a.run:
-        from orchestrator.experiments.study import run_study
+        from orchestrator.experiments.study_run import run_study
 
         work = Path(a.work)
         a.quick, a.full = work / "quick", work / "full"

@@ -35,7 +35,8 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from orchestrator.experiments.study import run_study
+    from orchestrator.experiments.study_report import claims_text
+    from orchestrator.experiments.study_run import run_study
 
     if args.realizations is not None and args.realizations < 1:
         print(f"error: --realizations must be >= 1, got {args.realizations}", file=sys.stderr)
@@ -49,7 +50,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"error: the study could not run: {exc}", file=sys.stderr)
         return 2
-    print(res.claims_table())
+    print(claims_text(res.claims, res.claims_reading))
     n_bad = len(res.failed_rows)
     print(f"{len(res.rows) - n_bad}/{len(res.rows)} runs completed in {res.wall_time:.1f} s on {res.workers} "
           f"worker(s)" + (f"; {n_bad} failed (see the report, section 'Runs')" if n_bad else ""))

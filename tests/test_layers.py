@@ -47,3 +47,12 @@ def test_no_import_points_up_a_layer():
                 if RANK[there] > RANK[here]:
                     bad.append(f"{path.relative_to(ROOT)}:{lineno} ({here}) imports {target} ({there})")
     assert not bad, "imports pointing up a layer:\n" + "\n".join(bad)
+
+
+def test_the_study_definitions_do_not_import_their_report_or_runner():
+    """study.py (what the study is) <- study_report.py (how it is shown) <- study_run.py."""
+    names = {t for _, t in _imports(ROOT / "orchestrator" / "experiments" / "study.py")}
+    assert not any(n.startswith(("orchestrator.experiments.study_report", "orchestrator.experiments.study_run"))
+                   for n in names), names
+    names = {t for _, t in _imports(ROOT / "orchestrator" / "experiments" / "study_report.py")}
+    assert not any(n.startswith("orchestrator.experiments.study_run") for n in names), names

@@ -13,8 +13,10 @@ from orchestrator.asphalt.layer_params import subballast_parameters
 from orchestrator.asphalt.materials import DAR1_5, HMA_RFI
 from orchestrator.experiments.study import (
     ELEMENTS, METRICS, CaseStat, Comparison, StudySettings, case_name, evaluate_claims, make_tasks,
-    paired_relative, run_case, run_study, study_cases, study_settings,
+    paired_relative, run_case, study_cases, study_settings,
 )
+from orchestrator.experiments import study_run
+from orchestrator.experiments.study_run import run_study
 from orchestrator.experiments.study_report import REPORT_SECTIONS
 
 
@@ -294,17 +296,15 @@ def test_cli_exits_0_when_claims_fail_and_prints_the_report_path(monkeypatch, ca
         failed_rows = []
         wall_time, workers = 1.0, 1
         paths = {"report.md": tmp_path / "report.md"}
+        claims_reading = "absolute"
 
-        def claims_table(self):
-            from orchestrator.experiments.study_report import claims_text
-
-            return claims_text(claims)
+    Fake.claims = claims
 
     def fake_run_study(out, **kw):
         calls.update(kw, out=out)
         return Fake()
 
-    monkeypatch.setattr(study, "run_study", fake_run_study)
+    monkeypatch.setattr(study_run, "run_study", fake_run_study)
     a = _parser().parse_args(["study", "--quick", "--out", str(tmp_path), "--quiet"])
     assert a.func(a) == 0
     text = capsys.readouterr().out

@@ -7,10 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.experiments import study
+from orchestrator.experiments import study, study_run
+from orchestrator.experiments.study_run import run_study
 from orchestrator.experiments.study import (
     CLAIM_TEXT, DEFLECTION_FORCE, ELEMENTS, METRICS, READINGS, Comparison, StudyResult, StudySettings,
-    distinct_settings, evaluate_readings, run_settings, run_study, study_cases,
+    distinct_settings, evaluate_readings, run_settings, study_cases,
 )
 from orchestrator.experiments.study_report import DOC_BLOCKS, REPORT_SECTIONS, doc_blocks, write_report
 
@@ -131,7 +132,7 @@ def test_every_claim_under_every_reading_in_one_table(tmp_path):
     assert "Verdicts under the absolute reading" in claims_sec and "eq. 9" in claims_sec
     # the mechanism with the numbers from the runs' parameters
     assert "g (M_s + M_b + M_oc) = 9.81 × (260 + 270 + 2300) kg = 27.76 kN" in report
-    data = study.study_data(res)
+    data = study_run.study_data(res)
     assert {(t["claim"], t["reading"]) for t in data["readings_table"]} == {(k, n) for k in CLAIM_TEXT for n in READINGS}
 
 
@@ -208,7 +209,7 @@ def test_doc_blocks_from_a_study_json_name_every_claim(tmp_path):
     res = _result(tmp_path)
     from orchestrator.cosim.results import jsonable
 
-    data = json.loads(json.dumps(jsonable(study.study_data(res)), default=str))
+    data = json.loads(json.dumps(jsonable(study_run.study_data(res)), default=str))
     a = doc_blocks(None, data)
     assert a == doc_blocks(None, json.loads(json.dumps(data)))
     for key in CLAIM_TEXT:

@@ -1,0 +1,209 @@
+"""Running the paper's study: the tasks on Dask, then the files (CSV, study.json, report).
+
+Sits above :mod:`orchestrator.experiments.study` (what the study is) and
+:mod:`orchestrator.experiments.study_report` (how a result is shown), which do not import it.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from orchestrator.experiments.study import (
+    _NAN, CLAIM_TEXT, FMU_NAMES, HEADLINE_READING, METRICS, READINGS, Case, ClaimResult, Comparison, StudyResult,
+    StudySettings, baseline_statistics, case_statistics, evaluate_readings, make_tasks, refined_values, run_case,
+    run_label, study_cases, study_settings, write_runs_csv, write_summary_csv,
+)
+from orchestrator.experiments.study_report import claims_measured, write_figures, write_report
+
+__all__ = ["run_study", "study_data"]
+
+
+def _snapshot_fmus(fmu_dir: Path, out_dir: Path) -> tuple[Path, dict]:
+    """Build the FMUs into fmu_dir if missing, copy them to out_dir/fmus (one FMU version
+    for every run even if fmu_dir is rebuilt meanwhile) and return (folder, {name: GUID})."""
+    from orchestrator.cosim.fmu_io import read_description
+
+    from orchestrator.cosim.build_all import build_all, stale_fmus
+
+    fmu_dir = Path(fmu_dir)
+    if any(not (fmu_dir / n).is_file() for n in FMU_NAMES) or set(stale_fmus(fmu_dir)) & {fmu_dir / n for n in FMU_NAMES}:
+        build_all(fmu_dir)
+    dest = out_dir / "fmus"
+    dest.mkdir(parents=True, exist_ok=True)
+    guids = {}
+    for n in FMU_NAMES:
+        shutil.copy2(fmu_dir / n, dest / n)
+        guids[n] = read_description(dest / n).guid
+    return dest, guids
+
+
+def _task_key(t: dict) -> str:
+    return run_label(t["case"], t["realization"], t.get("variant", "standard"))
+
+
+def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict], str]:
+    """Run the tasks in this process (workers == 1) or on a dask.distributed LocalCluster of
+    ``workers`` single-threaded processes (orchestrator.experiments.parallel, the sweep machinery; Dask
+    retries a task whose worker dies, then reports it). Returns (rows, stop_reason): on
+    Ctrl-C the pending runs are cancelled and the completed rows are returned with the reason."""
+    from tqdm import tqdm
+
+    rows: list[dict] = []
+    bar = tqdm(total=len(tasks), unit="run", desc="study", disable=not progress, mininterval=1.0)
+
+    def done(row):
+        rows.append(row)
+        bar.update(1)
+        bar.set_postfix(failed=sum(r["status"] != "completed" for r in rows))
+
+    try:
+        if workers == 1:
+            for t in tasks:
+                done(run_case(t))
+            return rows, ""
+        from orchestrator.experiments.parallel import DaskExecutor, Job
+
+        by_key = {_task_key(t): t for t in tasks}
+        with DaskExecutor(workers=workers) as ex, ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
+            for oc in stream:
+                done(oc.value if oc.ok else {**_error_row(by_key[oc.key]), "reason": oc.error})
+        return rows, ""
+    except KeyboardInterrupt:
+        return rows, f"interrupted by the user (Ctrl-C) after {len(rows)} of {len(tasks)} runs"
+    finally:
+        bar.close()
+
+
+def _error_row(task: dict) -> dict:
+    return {"case": task["case"], "realization": task["realization"], "variant": task.get("variant", "standard"),
+            "status": "error", "reason": "", "wall_time": _NAN, "simulated_time": _NAN,
+            "run_dir": task.get("run_dir"), **{k: _NAN for k in METRICS}}
+
+
+def run_study(out_dir, quick: bool = False, realizations: int | None = None, workers: int | None = None,
+              progress: bool = True, fmu_dir=None, cases: list[Case] | None = None,
+              settings: StudySettings | None = None) -> StudyResult:
+    """Run the study and write its files into ``out_dir``.
+
+    quick: R = 1, no baselines, no refined runs (see :func:`study_settings`); realizations:
+    override R; workers: processes (default ``os.cpu_count()``; 1 = in this process);
+    progress: tqdm bar over completed runs; fmu_dir: folder with track.fmu and
+    vehicle_aln668.fmu (default ``build/``; built there if missing, then copied to
+    ``out_dir/fmus``); cases, settings: override the seven cases / the settings (tests use a
+    reduced study). Failed runs are recorded, never raised.
+    """
+    from dataclasses import replace
+
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    st = settings if settings is not None else study_settings(quick)
+    if realizations is not None:
+        st = replace(st, realizations=int(realizations))
+    case_list = list(cases) if cases is not None else study_cases(quick, st)
+    if not case_list:
+        raise ValueError("no cases to run")
+    names = [c.name for c in case_list]
+    if len(set(names)) != len(names):
+        raise ValueError(f"case names must be unique, got {names}")
+    n_workers = int(workers) if workers is not None else (os.cpu_count() or 1)
+    if n_workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
+    src = Path(fmu_dir) if fmu_dir is not None else Path("build")
+    runs_dir = out / "runs"
+    if runs_dir.exists():
+        shutil.rmtree(runs_dir)
+    snap, guids = _snapshot_fmus(src, out)
+    tasks = make_tasks(case_list, st, snap, out)
+    rows, stop_reason = _execute(tasks, min(n_workers, len(tasks)), progress)
+    if stop_reason:
+        print(f"study: {stop_reason}; writing the partial results")
+    done_keys = {_task_key(r) for r in rows}
+    rows += [{**_error_row(t), "status": "not run", "reason": stop_reason}
+             for t in tasks if _task_key(t) not in done_keys]
+    rows.sort(key=lambda r: (names.index(r["case"]), r["realization"], str(r.get("variant", "standard"))))
+    stats = case_statistics(rows, case_list, st.realizations)
+    readings = evaluate_readings(rows, case_list, st.realizations)
+    reading = HEADLINE_READING if readings[HEADLINE_READING]["available"] else "train_induced"
+    res = StudyResult(out_dir=out, settings=st, cases=case_list, rows=rows, stats=stats,
+                      claims=readings[reading]["claims"], baseline=baseline_statistics(rows, case_list),
+                      wall_time=_NAN, workers=min(n_workers, len(tasks)), fmu_dir=src, fmus=guids,
+                      readings=readings, claims_reading=reading, refined=refined_values(rows))
+    res.paths["summary.csv"] = write_summary_csv(out / "summary.csv", case_list, stats, rows)
+    res.paths["runs.csv"] = write_runs_csv(out / "runs.csv", rows)
+    res.paths.update(write_figures(res, out))
+    res.wall_time = time.perf_counter() - t0
+    res.paths["report.md"] = write_report(res, out / "report.md")
+    res.paths["study.json"] = _write_json(res, out / "study.json")
+    return res
+
+
+def _comparison_json(k: Comparison) -> dict:
+    return {**asdict(k), "passed": k.passed, "resolved": k.resolved, "robust": k.robust, "margin": k.margin,
+            "stat_err": k.stat_err}
+
+
+def _claims_json(claims: list[ClaimResult]) -> list[dict]:
+    return [{"key": c.key, "status": c.status, "statement": c.statement, "criterion": c.criterion,
+             "comparisons": [_comparison_json(k) for k in c.comparisons]} for c in claims]
+
+
+def _stats_json(stats: dict | None) -> dict | None:
+    if stats is None:
+        return None
+    return {case: {m: {"mean": s.mean, "std": s.std, "n": s.n, "values": list(s.values)} for m, s in per.items()}
+            for case, per in stats.items()}
+
+
+def study_data(res: StudyResult) -> dict:
+    """Everything study.json holds except the per-run rows (the input of the docs' generated
+    blocks, ``orchestrator.experiments.study_report.doc_blocks``)."""
+    def r_json(name, r):
+        return {"description": READINGS[name], "available": r["available"], "all_claims_hold": r["all_hold"],
+                "claims": _claims_json(r["claims"]) if r["available"] else [],
+                "stats": _stats_json(r["stats"])}
+
+    refined_done = [r for r in res.rows if r.get("variant") == "refined"]
+    return {
+        "mode": res.mode, "requested_settings": asdict(res.settings), "wall_time": res.wall_time,
+        "workers": res.workers, "fmu_source": str(res.fmu_dir), "fmu_snapshot": res.fmus,
+        "run_settings": res.run_settings,
+        "n_runs": len(res.rows), "n_completed": sum(r["status"] == "completed" for r in res.rows),
+        "run_wall_times": [r["wall_time"] for r in res.rows],
+        "cases": [{"name": c.name, "label": c.label, "material": c.material, "temperature_c": c.temperature_c,
+                   "layer": c.layer, "track_parameters": c.track_parameters} for c in res.cases],
+        "stats": _stats_json(res.stats),
+        "baseline_smooth_track": res.baseline,
+        "claims_reading": res.claims_reading,
+        "claims": _claims_json(res.claims),
+        "claim_b_irregularity_share": [_comparison_json(k) for k in res.irregularity_share],
+        "readings": {n: r_json(n, r) for n, r in res.readings.items()},
+        "readings_table": [
+            {"claim": key, "reading": n,
+             "status": next((c.status for c in r["claims"] if c.key == key), "unavailable")
+             if r["available"] else "unavailable",
+             "measured": next((claims_measured(c) for c in r["claims"] if c.key == key), "")
+             if r["available"] else ""}
+            for key in CLAIM_TEXT for n, r in res.readings.items()],
+        "readings_all_claims_hold": [n for n, r in res.readings.items() if r["all_hold"]],
+        "refined_runs": {"run": bool(res.settings.refined), "n": len(refined_done),
+                         "n_completed": sum(r["status"] == "completed" for r in refined_done),
+                         "step_factor": res.settings.refine_step_factor,
+                         "modes_factor": res.settings.refine_modes_factor,
+                         "reason": "" if res.settings.refined else "skipped (quick mode or settings.refined = False)"},
+        "numerical_error": {"reading": res.claims_reading, "per_case": res.numerical_errors},
+        "decomposition": res.decomposition,
+        "self_weight_estimate": res.self_weight_estimate,
+    }
+
+
+def _write_json(res: StudyResult, path: Path) -> Path:
+    data = {**study_data(res), "rows": res.rows}
+    from orchestrator.cosim.results import jsonable
+
+    path.write_text(json.dumps(jsonable(data), indent=2, default=str), encoding="utf-8")
+    return path
