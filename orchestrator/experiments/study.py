@@ -250,12 +250,14 @@ def _num(x) -> float:
 
 
 def _metrics(summary: dict) -> dict:
+    """The METRICS of a completed run's summary (its keys read with []: a renamed key is an
+    error, not a silent NaN)."""
     out = {k: _NAN for k in METRICS}
     for e in ELEMENTS:
-        out[f"max_deflection_{e}"] = _num((summary.get("max_displacement") or {}).get(e))
-        out[f"max_acceleration_{e}"] = _num((summary.get("max_abs_acceleration") or {}).get(e))
-    out["max_subgrade_force"] = _num(summary.get("max_subgrade_force"))
-    out["peak_contact_force"] = _num(summary.get("peak_contact_force"))
+        out[f"max_deflection_{e}"] = _num(summary["max_displacement"][e])
+        out[f"max_acceleration_{e}"] = _num(summary["max_abs_acceleration"][e])
+    out["max_subgrade_force"] = _num(summary["max_subgrade_force"])
+    out["peak_contact_force"] = _num(summary["peak_contact_force"])
     return out
 
 
