@@ -80,7 +80,7 @@ import numpy as np
 from fmu_contact.build import CONTACT_FMU, build_contact_fmu
 from fmu_contact.contact import HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus, indexed_count
-from orchestrator.cosim.fmu_io import read_description
+from orchestrator.cosim.fmu_io import FmuSlave, read_description
 from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, PAPER_CASES, TrackCase
 from orchestrator.cosim.run import make_profile, plan_pass, ramped, track_geometry
 from orchestrator.cosim.scenario import Scenario
@@ -578,39 +578,24 @@ def run_fmpy_ssp(ssp: Path, stop_time: float | None = None, step: float | None =
                        "connectors start at 0.0: first step without contact forces")
 
 
-class _Component:
-    """One FMU of an SSP, driven with fmpy's FMU2Slave."""
+def _typed(vtype: str, text: str):
+    """An SSV value (type name, text) as the Python value FmuSlave.set_start_values takes."""
+    if vtype == "Real":
+        return float(text)
+    if vtype in ("Integer", "Enumeration"):
+        return int(text)
+    if vtype == "Boolean":
+        return text.strip().lower() in ("true", "1")
+    return text
 
-    def __init__(self, name: str, fmu_path: Path, params: Mapping[str, tuple[str, str]], start_time: float):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
 
-        md = read_model_description(str(fmu_path), validate=False)
-        self.name = name
-        self.vars = {v.name: v for v in md.modelVariables}
-        self.dir = extract(str(fmu_path))
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.dir, modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName=name)
-        self.fmu.instantiate(loggingOn=False)
-        self.fmu.setupExperiment(startTime=start_time)
-        for pname, (vtype, text) in params.items():  # start values in the instantiated state
-            vr = [self.vars[pname].valueReference]
-            if vtype == "Real":
-                self.fmu.setReal(vr, [float(text)])
-            elif vtype in ("Integer", "Enumeration"):
-                self.fmu.setInteger(vr, [int(text)])
-            elif vtype == "Boolean":
-                self.fmu.setBoolean(vr, [text.strip().lower() in ("true", "1")])
-            else:
-                self.fmu.setString(vr, [text])
-        self.fmu.enterInitializationMode()
-
-    def close(self) -> None:
-        try:
-            self.fmu.terminate()
-            self.fmu.freeInstance()
-        finally:
-            shutil.rmtree(self.dir, ignore_errors=True)
+def _component(name: str, fmu_path: Path, params: Mapping[str, tuple[str, str]], start_time: float) -> FmuSlave:
+    """One FMU of an SSP (the master's FmuSlave), its bound start values set, in initialisation mode."""
+    c = FmuSlave(fmu_path, name)
+    c.fmu.setupExperiment(startTime=start_time)
+    c.set_start_values({pname: _typed(vtype, text) for pname, (vtype, text) in params.items()})
+    c.fmu.enterInitializationMode()
+    return c
 
 
 #: outputs :func:`run_fmpy_master` reads after the last step by default
@@ -649,16 +634,16 @@ def run_fmpy_master(ssp: Path, stop_time: float | None = None, step: float | Non
         comp, var = name.split(".", 1)
         bound.setdefault(comp, {})[var] = ("Real", repr(float(value)))
     root = Path(extract(str(ssp)))
-    comps: dict[str, _Component] = {}
+    comps: dict[str, FmuSlave] = {}
     wall0 = time.perf_counter()
     try:
         for c in ssd.system.elements:
-            comps[c.name] = _Component(c.name, root / c.source, bound.get(c.name, {}), exp.start_time)
+            comps[c.name] = _component(c.name, root / c.source, bound.get(c.name, {}), exp.start_time)
         wires = [(cn.startElement, cn.startConnector, cn.endElement, cn.endConnector) for cn in ssd.system.connections]
         if not force_rates:
             wires = [w for w in wires if not is_rate_wire(w)]
-        src_vr = {a: [comps[a].vars[ca].valueReference for (s, ca, _, _) in wires if s == a] for a in comps}
-        dst = {b: [(i, comps[b].vars[cb].valueReference) for i, (_, _, e, cb) in enumerate(wires) if e == b]
+        src_vr = {a: [comps[a].variables[ca].valueReference for (s, ca, _, _) in wires if s == a] for a in comps}
+        dst = {b: [(i, comps[b].variables[cb].valueReference) for i, (_, _, e, cb) in enumerate(wires) if e == b]
                for b in comps}
         src_pos: list[tuple[str, int]] = []
         counters = {a: 0 for a in comps}
@@ -703,7 +688,7 @@ def run_fmpy_master(ssp: Path, stop_time: float | None = None, step: float | Non
         last = {}
         for name in final:
             comp, var = name.split(".", 1)
-            last[name] = float(comps[comp].fmu.getReal([comps[comp].vars[var].valueReference])[0])
+            last[name] = float(comps[comp].fmu.getReal([comps[comp].variables[var].valueReference])[0])
     finally:
         for c in comps.values():
             c.close()
