@@ -1,4 +1,4 @@
-"""Sweeps on Dask (orchestrator/experiments/sweep.py, parallel.py, sweep_cli.py): same numbers as one-by-one
+"""Sweeps on Dask (orchestrator/experiments/sweep/, parallel.py, sweep_cli.py): same numbers as one-by-one
 runs, failures recorded, interrupt and resume, an external scheduler, plots, the sweep file."""
 import csv
 import json

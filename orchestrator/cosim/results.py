@@ -161,7 +161,7 @@ def gravity_summary(env: dict) -> dict:
 def jsonable(x):
     """JSON-ready copy: numpy scalars as Python numbers, NaN/inf as None, tuples as lists, paths as str."""
     if isinstance(x, dict):
-        return {k: jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [jsonable(v) for v in x]
     if isinstance(x, (np.floating, float)):

@@ -1,0 +1,236 @@
+"""The sweep on the client: scheduling on Dask, the per-case store (atomic, resumable), summary.csv."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable
+
+from orchestrator.experiments.sweep.plan import SweepCase, plan_sweep
+from orchestrator.experiments.sweep.plots import plot_sweep
+from orchestrator.experiments.sweep.spec import _NAN, _STATUS_COLUMNS, _TIME_COLUMNS, OUTPUTS, SweepSpec
+from orchestrator.experiments.sweep.task import _scenario_kwargs, run_case_task
+from orchestrator.cosim.results import jsonable
+from orchestrator.cosim.scenario import as_dict
+
+
+# --------------------------------------------------------------------------- the sweep (client)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a call of :func:`run_sweep` did. ``rows``: summary rows of every case recorded so far
+    (sweep order); ``ran``/``skipped``/``failed``: case ids run now / completed before / failed
+    now; ``pending``: case ids neither completed nor failed (interrupted); wall_time [s]."""
+
+    out_dir: Path
+    rows: tuple
+    ran: tuple
+    skipped: tuple
+    failed: tuple
+    pending: tuple
+    interrupted: bool
+    wall_time: float
+    plots: tuple = ()
+
+    @property
+    def complete(self) -> bool:
+        """Every case has completed (now or before)."""
+        return not self.pending and all(r["status"] == "completed" for r in self.rows)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def _columns(spec: SweepSpec) -> list[str]:
+    return ["case_id", *spec.columns, *_STATUS_COLUMNS, *OUTPUTS, *_TIME_COLUMNS]
+
+
+def _csv_value(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return "" if math.isnan(v) else repr(v)
+    return str(v)
+
+
+def _csv_text(columns: list[str], rows: list[dict], header: bool = True) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    if header:
+        w.writerow(columns)
+    for r in rows:
+        w.writerow([_csv_value(r.get(c)) for c in columns])
+    return buf.getvalue()
+
+
+def _read_record(out_dir: Path, case_id: str) -> dict | None:
+    try:
+        return json.loads((out_dir / "cases" / case_id / "case.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def _write_case(out_dir: Path, case: SweepCase, row: dict, files: dict[str, bytes], extra: dict) -> None:
+    """DIR/cases/<id>/ appears complete or not at all (written aside, then renamed)."""
+    cases = out_dir / "cases"
+    final = cases / case.case_id
+    tmp = cases / f".{case.case_id}.{os.getpid()}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for name, data in files.items():
+        (tmp / Path(name).name).write_bytes(data)
+    record = {"case_id": case.case_id, "settings": case.settings, "row": row,
+              "scenario": as_dict(case.scenario) if case.scenario is not None else None,
+              "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"), **extra}
+    (tmp / "case.json").write_text(json.dumps(jsonable(record), indent=2), encoding="utf-8")
+    if final.exists():
+        old = cases / f".{case.case_id}.{os.getpid()}.old"
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(final, old)
+        os.replace(tmp, final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, final)
+
+
+def _row(case: SweepCase, status: str, reason: str, outputs: dict | None = None,
+         wall_time: float = _NAN, simulated_time: float = _NAN) -> dict:
+    return {"case_id": case.case_id, **case.settings, "status": status, "reason": reason,
+            **(outputs or {k: _NAN for k in OUTPUTS}), "wall_time": wall_time, "simulated_time": simulated_time}
+
+
+def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = None, workers: int | None = None,
+              executor=None, progress: bool = True, strict: bool = False, force: bool = False,
+              plots: bool = True, on_result: Callable[[dict], None] | None = None) -> SweepResult:
+    """Run every case of ``spec`` not yet completed in ``out_dir``; never raises for a case.
+
+    scheduler / workers: see :class:`~orchestrator.experiments.parallel.DaskExecutor` (default: a
+    LocalCluster with one worker process per core); executor: a started DaskExecutor to use
+    instead (left open). strict: raise ValueError before running anything if a case is invalid
+    (default: record it as failed and go on). force: rerun completed cases too. plots: the
+    sweep file's [plots] at the end. on_result(row): called by the client after each case is
+    recorded (a KeyboardInterrupt raised there stops the sweep like Ctrl-C). Ctrl-C stops
+    submitting, cancels pending work, keeps what completed and returns ``interrupted = True``.
+    """
+    from contextlib import nullcontext
+
+    from orchestrator.experiments.parallel import DaskExecutor, Job
+
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    plan = plan_sweep(spec)
+    if strict and plan.invalid:
+        raise ValueError("invalid cases (nothing was run):\n" + "\n".join(
+            f"  {c.case_id} {c.settings}: {c.error}" for c in plan.invalid))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for stale in (out_dir / "cases").glob(".*"):   # left by a sweep killed while writing a case
+        shutil.rmtree(stale, ignore_errors=True)
+    columns = _columns(spec)
+    _atomic_write(out_dir / "sweep.json", json.dumps(jsonable({
+        **spec.as_dict(), "cases_resolved": [{"case_id": c.case_id, "settings": c.settings} for c in plan.cases]}),
+        indent=2).encode())
+
+    rows: dict[str, dict] = {}
+    skipped, failed, ran = [], [], []
+    for c in plan.cases:   # what earlier calls recorded; failed cases are shown until they rerun
+        rec = None if force else _read_record(out_dir, c.case_id)
+        if rec is not None and isinstance(rec.get("row"), dict):
+            rows[c.case_id] = rec["row"]
+            if rec["row"].get("status") == "completed":
+                skipped.append(c.case_id)
+    for c in plan.invalid:
+        row = _row(c, "failed", c.error)
+        _write_case(out_dir, c, row, {"error.txt": f"invalid case: {c.error}\n".encode()}, {})
+        rows[c.case_id] = row
+        failed.append(c.case_id)
+
+    summary_path = out_dir / "summary.csv"
+
+    def write_summary() -> None:
+        _atomic_write(summary_path, _csv_text(columns, [rows[c.case_id] for c in plan.cases
+                                                         if c.case_id in rows]).encode())
+
+    write_summary()
+    done_before = set(skipped)
+    todo = [c for c in plan.cases if c.error is None and c.case_id not in done_before]
+    by_id = {c.case_id: c for c in todo}
+    interrupted = False
+    n_bad = 0   # failed in this call
+    if todo:
+        bar = _bar(len(todo), len(skipped), progress)
+        try:
+            ctx = nullcontext(executor) if executor is not None else DaskExecutor(scheduler, workers)
+            with ctx as ex:
+                shared: dict[str, Any] = {}
+                jobs = []
+                for c in todo:
+                    for path in c.files().values():
+                        if path not in shared:
+                            shared[path] = ex.share(plan.file_data[path])
+                    task = {"case_id": c.case_id, "scenario": _scenario_kwargs(c.scenario), "settings": c.settings}
+                    jobs.append(Job(c.case_id, (task, {role: shared[p] for role, p in c.files().items()})))
+                with ex.stream(run_case_task, jobs) as stream:
+                    for oc in stream:
+                        case = by_id[oc.key]
+                        if oc.ok:
+                            v = oc.value
+                            row = _row(case, v["status"], v["reason"], v["outputs"], v["wall_time"],
+                                       v["simulated_time"])
+                            files, extra = v["files"], {"worker": v["worker"]}
+                        else:   # the task itself died (worker lost, result not deserialisable, ...)
+                            row = _row(case, "failed", oc.error)
+                            files, extra = {"error.txt": f"{oc.error}\n\n{oc.traceback}".encode()}, {}
+                        _write_case(out_dir, case, row, files, extra)
+                        rows[case.case_id] = row
+                        ran.append(case.case_id)
+                        if row["status"] != "completed":
+                            failed.append(case.case_id)
+                        with open(summary_path, "a", encoding="utf-8") as fh:   # the client is the only writer
+                            fh.write(_csv_text(columns, [row], header=False))
+                            fh.flush()
+                        n_bad += row["status"] != "completed"
+                        _bar_update(bar, len(ran) - n_bad, n_bad, len(todo) - len(ran))
+                        if on_result is not None:
+                            on_result(row)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            if bar is not None:
+                bar.close()
+    write_summary()
+    plot_paths: list[Path] = []
+    if plots and spec.plots.enabled and any(r["status"] == "completed" for r in rows.values()):
+        plot_paths = plot_sweep(out_dir, spec.plots.outputs, spec.plots.x_axes, spec.plots.group_by or None)
+    ordered = tuple(rows[c.case_id] for c in plan.cases if c.case_id in rows)
+    pending = tuple(c.case_id for c in plan.cases if c.case_id not in rows)
+    return SweepResult(out_dir, ordered, tuple(ran), tuple(skipped), tuple(failed), pending, interrupted,
+                       time.perf_counter() - t0, tuple(plot_paths))
+
+
+def _bar(total: int, before: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    desc = "sweep" + (f" ({before} done before)" if before else "")
+    return tqdm(total=total, unit="case", desc=desc, mininterval=0.5, dynamic_ncols=True)
+
+
+def _bar_update(bar, done: int, failed: int, remaining: int) -> None:
+    if bar is None:
+        return
+    bar.set_postfix(done=done, failed=failed, remaining=remaining, refresh=False)
+    bar.update(1)
+
+
