@@ -36,6 +36,7 @@ class RailtrackTrack(SafeSlave):
         self._V_names = [f"load[{j}].speed" for j in range(1, self.n_loads + 1)]
         self._R_names = [f"load[{j}].force_rate" for j in range(1, self.n_loads + 1)]
         self._index = {n: j for names in (self._x_names, self._P_names) for j, n in enumerate(names)}
+        self._load_names = list(zip(self._x_names, self._P_names))  # for the error messages
         # FMU time at which each load[j].x / load[j].force was last set: the inputs move on
         # from there at load[j].speed / load[j].force_rate (first-order input interpolation)
         self._t_x = np.zeros(self.n_loads)
@@ -58,7 +59,7 @@ class RailtrackTrack(SafeSlave):
         R = np.array([v[n] for n in self._R_names])
         x = np.array([v[n] for n in self._x_names]) + V * (t - self._t_x)
         P = np.array([v[n] for n in self._P_names]) + R * (t - self._t_P)
-        self.model.check_loads(x, P, names=list(zip(self._x_names, self._P_names)))
+        self.model.check_loads(x, P, names=self._load_names)
         return x, P, V, R
 
     def _set_value(self, name, value):
@@ -97,11 +98,6 @@ class RailtrackTrack(SafeSlave):
             disp = disp + self._offset[0]
             ground = ground + self._offset[1]
         return (disp[:, :-1], acc[:, :-1], ground[:-1]), (disp[:, -1], acc[:, -1], ground[-1])
-
-    def _publish_gravity(self, x, P):
-        """Constant outputs: self-weight and beam-weight shares at the zone sleeper nearest the
-        middle of the zone, and the quasi-static envelope of the initial loads."""
-        self.values.update(self.model.gravity_outputs(x, P, self.zone))
 
     def _publish(self, probe_values):
         disp, acc, ground = probe_values
@@ -152,7 +148,8 @@ class RailtrackTrack(SafeSlave):
         self.zone_probe = np.r_[zone, self.probe]
         off = m.reference_offset()
         self._offset = None if off is None else (off[0][:, self.zone_probe], off[1][self.zone_probe])
-        self._publish_gravity(x, P)
+        # constant outputs: self-weight and beam-weight shares, quasi-static envelope of the loads
+        v.update(m.gravity_outputs(x, P, zone))
         self.env = Envelope()
         zvals, pvals = self._zone_and_probe(self.state)
         self.env.update_from(*zvals)
@@ -166,7 +163,7 @@ class RailtrackTrack(SafeSlave):
     def on_step(self, t, h):
         m = self.model
         x, P, V, R = self._loads(t)
-        self._loads(t + h)  # the loads must also be valid (on the track) at the end of the step
+        m.check_loads(x + V * h, P + R * h, names=self._load_names)  # also valid at the end of the step
         f = m.load_vector(x, P)
         moving = bool(np.any(V != 0.0) or np.any(R != 0.0))
         nsub = max(1, math.ceil(h / self.values["max_internal_step"] * (1 - 1e-12)))
@@ -201,6 +198,6 @@ class RailtrackTrack(SafeSlave):
             self.state = obj["state"].copy()
             self.env = obj["env"].copy()
             self.f = obj["f"].copy()
-            self._t_x = np.array(obj.get("t_x", self._t_x), dtype=float)
-            self._t_P = np.array(obj.get("t_P", self._t_P), dtype=float)
+            self._t_x = np.array(obj["t_x"], dtype=float)
+            self._t_P = np.array(obj["t_P"], dtype=float)
         self._dirty = True

@@ -118,6 +118,7 @@ class VehicleSlave(SafeSlave):
         self._force_set_time: dict[str, float] = {}  # FMU time at which each wheel force was set
         super().__init__(**kwargs)
         self._param_names = tuple(s.name for s in self.specs if s.causality == "parameter")
+        self._force_names = tuple((s.derivative_of, s.name) for s in self.specs if s.derivative_of)
 
     # ------------------------------------------------------------------ subclass API
     @staticmethod
@@ -171,13 +172,12 @@ class VehicleSlave(SafeSlave):
         """Wheel forces at time t [N] and their rates [N/s]: P(t) = P_set + rate (t - t_set)."""
         n = self._model.n_wheels
         forces, rates = np.empty(n), np.empty(n)
-        for j in range(1, n + 1):
-            name = f"wheel[{j}].force"
+        for j, (name, rate_name) in enumerate(self._force_names[:n]):
             value = float(self.values[name])
             if not math.isfinite(value):
                 raise ValueError(f"{name} = {value!r} is not a finite number (accepted range (-inf, inf)) [N]")
-            rates[j - 1] = float(self.values[f"{name}_rate"])
-            forces[j - 1] = value + rates[j - 1] * (t - self._force_set_time.get(name, t))
+            rates[j] = float(self.values[rate_name])
+            forces[j] = value + rates[j] * (t - self._force_set_time.get(name, t))
         return forces, rates
 
     def on_step(self, t: float, h: float) -> None:
@@ -205,7 +205,7 @@ class VehicleSlave(SafeSlave):
             return
         self._ensure_model()  # a state may come from another instance (deserialised)
         self._x = np.array(state["x"], dtype=float)
-        self._force_set_time = dict(state.get("force_set_time", {}))
+        self._force_set_time = dict(state["force_set_time"])
 
     def get_real(self, vrs):
         """In initialisation mode the outputs (notably wheel[j].static_force) follow the parameters."""

@@ -28,17 +28,13 @@ VEHICLE_PARAMETERS = ("x0", "speed")
 LOAD_QUANTITIES = ("x", "force", "displacement", "velocity")
 TRACK_LAYERS = ("rail", "sleeper", "ballast", "layer3")
 """The track levels of the probe and envelope outputs (docs/interface.md), in this order."""
-TRACK_PROBES = (
-    "probe.rail.displacement", "probe.sleeper.displacement", "probe.ballast.displacement",
-    "probe.layer3.displacement", "probe.rail.acceleration", "probe.sleeper.acceleration",
-    "probe.ballast.acceleration", "probe.layer3.acceleration", "probe.subgrade_force",
+TRACK_PROBES = tuple(
+    [f"probe.{k}.displacement" for k in TRACK_LAYERS] + [f"probe.{k}.acceleration" for k in TRACK_LAYERS]
+    + ["probe.subgrade_force"]
 )
-TRACK_ENVELOPES = (
-    "envelope.rail.max_displacement", "envelope.sleeper.max_displacement",
-    "envelope.ballast.max_displacement", "envelope.layer3.max_displacement",
-    "envelope.rail.max_acceleration", "envelope.sleeper.max_acceleration",
-    "envelope.ballast.max_acceleration", "envelope.layer3.max_acceleration",
-    "envelope.max_subgrade_force",
+TRACK_ENVELOPES = tuple(
+    [f"envelope.{k}.max_displacement" for k in TRACK_LAYERS] + [f"envelope.{k}.max_acceleration" for k in TRACK_LAYERS]
+    + ["envelope.max_subgrade_force"]
 )
 # optional track outputs (constant after initialisation) and parameters: the static shares of
 # the self-weight, of the asphalt beam's weight and the quasi-static envelope, and the

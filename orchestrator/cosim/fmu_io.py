@@ -92,9 +92,31 @@ class Channel:
     vrs: object  # ctypes array of fmi2ValueReference
     buf: object  # ctypes array of fmi2Real
     n: int
+    orders: object = None  # ctypes array of derivative orders (1), made by set_derivatives
 
     def array(self) -> np.ndarray:
         return np.ctypeslib.as_array(self.buf)
+
+
+def typed_value(vtype: str, text):
+    """A value written as text (a modelDescription start value, an SSV value) as the Python
+    value of its FMI type: Real -> float, Integer/Enumeration -> int, Boolean -> bool."""
+    if vtype == "Real":
+        return float(text)
+    if vtype in ("Integer", "Enumeration"):
+        return int(text)
+    if vtype == "Boolean":
+        return str(text).strip().lower() in ("true", "1")
+    return text
+
+
+def parameter_values(md, overrides: dict | None = None) -> dict:
+    """Every parameter of a modelDescription that has a start value, typed, with ``overrides``
+    (name -> value) on top: the parameter values an instance runs with."""
+    out = {v.name: typed_value(v.type, v.start) for v in md.modelVariables
+           if v.causality == "parameter" and v.start is not None}
+    out.update(overrides or {})
+    return out
 
 
 def read_description(path: Path):
@@ -125,7 +147,7 @@ def read_description(path: Path):
 class FmuSlave:
     """One instantiated co-simulation FMU, driven by name."""
 
-    def __init__(self, path: Path, instance_name: str, logger_messages: list | None = None):
+    def __init__(self, path: Path, instance_name: str):
         self.path = Path(path)
         self.md = read_description(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
@@ -171,14 +193,13 @@ class FmuSlave:
         """True when the FMU declares canInterpolateInputs (takes fmi2SetRealInputDerivatives)."""
         return bool(self.md.coSimulation.canInterpolateInputs)
 
-    def set_derivatives(self, ch: Channel, values, order: int = 1) -> None:
-        """fmi2SetRealInputDerivatives of order ``order`` for the channel's inputs (one call)."""
-        orders = getattr(ch, "_orders", None)
-        if orders is None:
-            orders = ch._orders = (ctypes.c_int * ch.n)(*([int(order)] * ch.n))
+    def set_derivatives(self, ch: Channel, values) -> None:
+        """fmi2SetRealInputDerivatives, first order, for the channel's inputs (one call)."""
+        if ch.orders is None:
+            ch.orders = (ctypes.c_int * ch.n)(*([1] * ch.n))
         for i, v in enumerate(values):
             ch.buf[i] = float(v)
-        self.fmu.fmi2SetRealInputDerivatives(self.fmu.component, ch.vrs, ch.n, orders, ch.buf)
+        self.fmu.fmi2SetRealInputDerivatives(self.fmu.component, ch.vrs, ch.n, ch.orders, ch.buf)
 
     def set_start_values(self, values: dict) -> None:
         """Set parameters/inputs by name (Real, Integer or Boolean as declared)."""

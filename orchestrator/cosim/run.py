@@ -18,7 +18,7 @@ import numpy as np
 from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus
 from orchestrator.cosim.coupling import make_scheme, shortest_wavelength
-from orchestrator.cosim.fmu_io import read_description
+from orchestrator.cosim.fmu_io import parameter_values, read_description
 from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
 from orchestrator.cosim.recording import Recorder
 from orchestrator.cosim.results import Result, versions
@@ -41,20 +41,12 @@ class Plan:
     n_steps: int
 
 
-def _start_value(md, name, default):
-    for v in md.modelVariables:
-        if v.name == name and v.start is not None:
-            return type(default)(v.start) if not isinstance(default, bool) else str(v.start).lower() == "true"
-    return default
-
-
 def track_geometry(sc: Scenario) -> tuple[float, tuple]:
     """Track length l [m] and evaluation zone [m] from the scenario and the FMU's defaults."""
-    md = read_description(Path(sc.track_fmu))
-    p = sc.track_parameters
+    vals = parameter_values(read_description(Path(sc.track_fmu)), sc.track_parameters)
 
-    def val(name, default):
-        return p.get(name, _start_value(md, name, default))
+    def val(name, default):  # default: for a track FMU that does not declare the parameter
+        return vals.get(name, default)
 
     length = int(val("n_sleepers", 100)) * float(val("d", 0.65))
     zone = (float(val("zone_start_fraction", 0.3)) * length, float(val("zone_end_fraction", 0.7)) * length)
@@ -117,27 +109,6 @@ def _with_internal_step(sc: Scenario, params: dict, h: float, fmu=None) -> dict:
     return dict(params, max_internal_step=h)
 
 
-def _typed_start(v):
-    """A modelDescription start value as a Python value of the variable's type (None if unset)."""
-    if v.start is None:
-        return None
-    if v.type == "Real":
-        return float(v.start)
-    if v.type in ("Integer", "Enumeration"):
-        return int(v.start)
-    if v.type == "Boolean":
-        return str(v.start).lower() in ("true", "1")
-    return v.start
-
-
-def effective_parameters(md, values: dict) -> dict:
-    """Every parameter of an FMU as the run used it: the values the run set (``values``)
-    over the modelDescription start values."""
-    out = {v.name: _typed_start(v) for v in md.modelVariables if v.causality == "parameter"}
-    out.update(values)
-    return out
-
-
 def effective_settings(sysf, sc: Scenario, scheme: str, h: float, track_set: dict, vehicle_set: dict) -> dict:
     """What the run really used: scheme, communication step [s], speed [m/s], irregularity,
     and every track and vehicle FMU parameter (set values merged over the FMUs' defaults;
@@ -147,7 +118,7 @@ def effective_settings(sysf, sc: Scenario, scheme: str, h: float, track_set: dic
     for key, slave, values in (("track", sysf.track, track_set), ("vehicle", sysf.vehicle, vehicle_set)):
         if slave is None:
             continue
-        out[key] = effective_parameters(slave.md, values)
+        out[key] = parameter_values(slave.md, values)
         out[f"{key}_guid"] = slave.guid
     return out
 

@@ -80,7 +80,7 @@ import numpy as np
 from fmu_contact.build import CONTACT_FMU, build_contact_fmu
 from fmu_contact.contact import HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus, indexed_count
-from orchestrator.cosim.fmu_io import FmuSlave, read_description
+from orchestrator.cosim.fmu_io import FmuSlave, read_description, typed_value
 from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, PAPER_CASES, TrackCase
 from orchestrator.cosim.run import make_profile, plan_pass, ramped, track_geometry
 from orchestrator.cosim.scenario import Scenario
@@ -578,22 +578,11 @@ def run_fmpy_ssp(ssp: Path, stop_time: float | None = None, step: float | None =
                        "connectors start at 0.0: first step without contact forces")
 
 
-def _typed(vtype: str, text: str):
-    """An SSV value (type name, text) as the Python value FmuSlave.set_start_values takes."""
-    if vtype == "Real":
-        return float(text)
-    if vtype in ("Integer", "Enumeration"):
-        return int(text)
-    if vtype == "Boolean":
-        return text.strip().lower() in ("true", "1")
-    return text
-
-
 def _component(name: str, fmu_path: Path, params: Mapping[str, tuple[str, str]], start_time: float) -> FmuSlave:
     """One FMU of an SSP (the master's FmuSlave), its bound start values set, in initialisation mode."""
     c = FmuSlave(fmu_path, name)
     c.fmu.setupExperiment(startTime=start_time)
-    c.set_start_values({pname: _typed(vtype, text) for pname, (vtype, text) in params.items()})
+    c.set_start_values({pname: typed_value(vtype, text) for pname, (vtype, text) in params.items()})
     c.fmu.enterInitializationMode()
     return c
 

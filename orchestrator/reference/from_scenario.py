@@ -15,7 +15,7 @@ import numpy as np
 
 from fmu_track.model import TrackModel, TrackParameters
 from fmu_contact.contact import HertzContact, hertz_coefficient
-from orchestrator.cosim.fmu_io import read_description
+from orchestrator.cosim.fmu_io import parameter_values, read_description
 from orchestrator.reference.monolithic import MonolithicProblem, solve_fixed_step
 from orchestrator.cosim.run import make_profile, plan_pass, ramped, track_geometry
 from orchestrator.cosim.scenario import Scenario
@@ -26,22 +26,8 @@ _VEHICLES = {
 }
 
 
-def _values(md, overrides: dict) -> dict:
-    vals = {}
-    for v in md.modelVariables:
-        if v.causality == "parameter" and v.start is not None:
-            if v.type == "Real":
-                vals[v.name] = float(v.start)
-            elif v.type == "Integer":
-                vals[v.name] = int(v.start)
-            else:
-                vals[v.name] = str(v.start).lower() == "true"
-    vals.update(overrides)
-    return vals
-
-
 def track_parameters(sc: Scenario) -> TrackParameters:
-    vals = _values(read_description(Path(sc.track_fmu)), sc.track_parameters)
+    vals = parameter_values(read_description(Path(sc.track_fmu)), sc.track_parameters)
     names = {f.name for f in fields(TrackParameters)}
     return TrackParameters(**{k: v for k, v in vals.items() if k in names})
 
@@ -56,7 +42,7 @@ def vehicle_model(sc: Scenario):
                          f"known: {sorted(_VEHICLES)}")
     mod, cls = _VEHICLES[ident]
     slave = getattr(importlib.import_module(mod), cls)
-    return slave.make_model(_values(md, sc.vehicle_parameters))
+    return slave.make_model(parameter_values(md, sc.vehicle_parameters))
 
 
 def reference_problem(sc: Scenario):
@@ -70,7 +56,7 @@ def reference_problem(sc: Scenario):
     c_h = sc.c_h if sc.c_h is not None else hertz_coefficient(sc.wheel_radius)
     problem = MonolithicProblem(track, vehicle, HertzContact(c_h), profile, sc.speed, plan.x0)
     xs = track.x_sleepers
-    vals = _values(read_description(Path(sc.track_fmu)), sc.track_parameters)
+    vals = parameter_values(read_description(Path(sc.track_fmu)), sc.track_parameters)
     probe = int(np.argmin(np.abs(xs - vals.get("probe_fraction", 0.5) * track.l)))
     zone = np.flatnonzero((xs >= vals.get("zone_start_fraction", 0.3) * track.l) &
                           (xs <= vals.get("zone_end_fraction", 0.7) * track.l))
