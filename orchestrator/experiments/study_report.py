@@ -40,23 +40,24 @@ CLAIM_DRIVERS = {
          "acting only through the beam's EI_sb = E b_eff h³/12: the compression link K_sb from the "
          "pyramid (10¹⁰–10¹¹ N/m) is rigid next to K_b and K_g, and EI_sb (0.3–1.8e6 N m²) is small next "
          "to the rail's 6.4e6 N m², so the deflections hardly depend on the mix.",
-    "b": "Driven by (1) the reading of \"dynamic force\": the criterion uses the max total force on top of "
-         "the subgrade, which in this model is mostly the quasi-static share of the wheel loads (see the "
-         "smooth-track baseline and the secondary reading below); (2) the one-rail 2D model with the same "
-         "subgrade spring K_g = 78.4 MN/m under every sleeper, so the asphalt can lower the force only by "
-         "spreading it along the track through its bending stiffness, and (3) that stiffness, "
-         "EI_sb = E b_eff h³/12 with h = 0.12 m and the **assumed** effective width b_eff = 1.44 m, is "
-         "below the rail's 6.4e6 N m² (a diagnostic with EI_sb × 100 lowers the force by only ≈ 8 %, "
-         "`docs/study.md` §6). The OCL side uses Table 2 values whose derivation is unknown "
-         "(`docs/materials.md` §8).",
+    "b": "Driven by the reading of the paper's quantity (section 6 of this report). In the paper's own "
+         "(absolute) reading the max force on top of the subgrade is dominated by the weight of the layers "
+         "above it (section 7): g (M_s + M_b + M_oc) per sleeper for the OCL against g (M_s + M_b) for the "
+         "weightless asphalt beam of eq. 9, so the outcome rests on Table 2's M_oc = 2300 kg (whose geometry "
+         "does not match K_oc, `docs/materials.md` §8) and on whether the beam weighs. In the train-induced "
+         "reading the asphalt can lower the force only by spreading it along the track, through "
+         "EI_sb = E b_eff h³/12 with h = 0.12 m and the **assumed** b_eff = 1.44 m, below the rail's "
+         "6.4e6 N m², with the same subgrade spring K_g under every sleeper of the one-rail 2D model "
+         "(diagnostics with EI_sb × 10 and × 100: `docs/study.md` §6).",
     "c": "Driven by the assumed master curves (DAR1.5 softer, so a slightly smaller EI_sb spreads the load "
-         "slightly less); the effect is small because EI_sb is small (see b).",
-    "d": "Driven by the OCL's lumped mass M_oc = 2300 kg per sleeper (the paper's Table 2; about 8 × the asphalt "
-         "beam's m_sb d ≈ 267–285 kg per sleeper bay): ballast + OCL on the subgrade spring bounce at "
-         "≈ 28 Hz with ζ ≈ 0.09, against ≈ 60 Hz and ζ ≈ 0.19 for ballast + beam, so the OCL's ballast "
-         "and layer-3 accelerations are much more than \"slightly\" larger. A diagnostic OCL with "
-         "M_oc = 285 kg gives ≈ +6 % (inside the band); the C_oc reading (21.83 or 21 830 kN s/m), "
-         "C_sb = ηK/ω and ξ_sb change the accelerations by < 1 % (`docs/study.md` §6).",
+         "slightly less); the effect is small because EI_sb is small (see b). With the beam's own weight "
+         "the lighter DAR1.5 beam (Table 1 densities) carries less weight, which can reverse the sign.",
+    "d": "Driven by the OCL's lumped mass M_oc = 2300 kg per sleeper (the paper's Table 2; about 8 × the "
+         "asphalt beam's m_sb d per sleeper bay): as single-degree-of-freedom estimates from Table 2, "
+         "ballast + OCL on the subgrade spring bounce at ≈ 28 Hz with ζ ≈ 0.09, ballast + beam at ≈ 60 Hz "
+         "with ζ ≈ 0.19. The diagnostic OCL with M_oc = m_sb d (`docs/study.md` §6) shows how much of the "
+         "difference that mass explains; the C_oc reading (21.83 or 21 830 kN s/m), C_sb and ξ_sb change "
+         "the accelerations little (same section).",
 }
 """Per claim: the assumptions that govern it (printed in the report when the claim fails)."""
 
