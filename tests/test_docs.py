@@ -89,3 +89,20 @@ def test_no_words_about_how_the_work_is_organised():
             if any(p.search(line) for p in ORGANISATION):
                 hits.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
     assert not hits, "\n".join(hits)
+
+
+# the paper is cited by its title or as "the paper"; "seed" means a random seed only
+PAPER_AS_SEED = [
+    re.compile(r"\[see[d](\]|, *(section|Table|eq|Fig))"),
+    re.compile(r"\bthe see[d]\b(?! of)", re.IGNORECASE),
+    re.compile(r"\bSee[d] (eq|Table|section|Figure)"),
+]
+
+
+def test_the_paper_is_not_called_the_seed():
+    hits = []
+    for path in _project_files():
+        for lineno, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+            if any(p.search(line) for p in PAPER_AS_SEED):
+                hits.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
+    assert not hits, "\n".join(hits)

@@ -54,15 +54,15 @@ def _check_alpha(alpha: float) -> None:
 class TrackGeometry:
     """Cross-section geometry for the pyramid model (all lengths in m, angle in rad).
 
-    sleeper_spacing d: 0.65 m [seed, section 6].
+    sleeper_spacing d: 0.65 m [the paper, section 6].
     support_length l_e: effective sleeper support length under one rail, 0.95 m (**assumption**;
         value usual in Zhai-type pyramid models for half a concrete sleeper).
     sleeper_width b: sleeper base width, 0.30 m (**assumption**, typical of European/RFI
-        monoblock concrete sleepers of 2.30-2.60 m length; not from the seed).
+        monoblock concrete sleepers of 2.30-2.60 m length; not from the paper).
     ballast_depth h_b: ballast under the sleeper, 0.35 m (**assumption**, typical Italian main line).
     spread_angle alpha: 35 deg (**assumption**, a commonly used spreading angle), same in ballast
         and sub-ballast (**assumption**).
-    subballast_thickness h: 0.12 m [seed, sections 1 and 5].
+    subballast_thickness h: 0.12 m [the paper, sections 1 and 5].
     beam_width b_eff: width of the sub-ballast beam under one rail; None (default) means the
         transverse pyramid footprint at the top of the sub-ballast, l_e + 2 h_b tan(alpha)
         (**assumption**).
@@ -216,7 +216,7 @@ def subballast_parameters(material: AsphaltMaterial, temperature_c: float,
     E = |E*|(T, f), eta = tan(phi(T, f)); m_sb = rho b_eff h; EI_sb = E b_eff h^3 / 12;
     xi_sb = eta / 2; K_sb = pyramid stiffness of the sub-ballast under the ballast pyramid's
     footprint; C_sb = eta K_sb / (2 pi f) (viscous equivalent of hysteretic damping at f only).
-    Default load frequency 2 Hz [seed, section 6: ALn 668 at 90 km/h].
+    Default load frequency 2 Hz [the paper, section 6: ALn 668 at 90 km/h].
     """
     _check("load_frequency_hz [Hz]", load_frequency_hz, 0.0)
     E = float(material.modulus(temperature_c, load_frequency_hz))
@@ -253,7 +253,7 @@ class LayerSpringMass:
 
 
 OCL_TABLE2 = LayerSpringMass(mass=2300.0, stiffness=2066.63e6, damping=21.83e3)
-"""Seed Table 2 over-compacted layer: M_oc 2300 kg, K_oc 2066.63 MN/m, C_oc read as
+"""The paper's Table 2 over-compacted layer: M_oc 2300 kg, K_oc 2066.63 MN/m, C_oc read as
 21.830 kN s/m (decimal comma, as everywhere in Table 2). These are the values the OCL case uses."""
 
 
@@ -262,7 +262,7 @@ def overcompacted_layer_pyramid(modulus: float = 5000.0e6, thickness: float = 0.
                                 geometry: TrackGeometry = TrackGeometry()) -> LayerSpringMass:
     """K [N/m] and M [kg] of the OCL from the same pyramid (for comparison with Table 2 only).
 
-    modulus 5000 MPa and thickness 0.30 m [seed, sections 5-6]; density 2100 kg/m^3
+    modulus 5000 MPa and thickness 0.30 m [the paper, sections 5-6]; density 2100 kg/m^3
     (**assumption**: well-compacted granular layer). The OCL replaces the sub-ballast under
     the same ballast, so its top footprint is the ballast pyramid's (l', b').
     """

@@ -311,8 +311,8 @@ class AsphaltMaterial:
 # --------------------------------------------------------------------------- presets
 # ASSUMPTIONS: the paper's Figure 4 gives no numbers. The curve, shift and damping
 # parameters below were chosen so that HMA-RFI sits inside the textbook ranges for a
-# dense HMA (the ranges are themselves an assumption) and DAR1.5 is softer and more damped, as the
-# seed and the literature describe dry-process rubberised mixes. Volumetrics: the paper's Table 1.
+# dense HMA (the ranges are themselves an assumption) and DAR1.5 is softer and more damped, as
+# the paper and the literature describe dry-process rubberised mixes. Volumetrics: the paper's Table 1.
 
 HMA_RFI = AsphaltMaterial(
     name="HMA-RFI",
