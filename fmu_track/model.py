@@ -48,6 +48,8 @@ GRAVITY_ABSOLUTE = 1     # outputs measured from the unloaded, weightless state 
 GRAVITY_REFERENCES = {GRAVITY_EQUILIBRIUM: "equilibrium", GRAVITY_ABSOLUTE: "absolute"}
 #: the four levels of the zone outputs, in the order of TrackModel.layer_values
 LAYER_KEYS = ("rail", "sleeper", "ballast", "layer3")
+SLEEPER_SPACING = 0.65
+"""Sleeper spacing d [m] (the paper, section 6)."""
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,7 @@ class TrackParameters:
     n_sleepers: int = 100            # N [-], >= 3
     n_modes_rail: int = 200          # K [-], >= 1
     n_modes_subballast: int = 200    # K~ [-], >= 1 (asphalt layer only)
-    d: float = 0.65                  # sleeper spacing [m]
+    d: float = SLEEPER_SPACING       # sleeper spacing [m]
     EI_r: float = 6.4155e6           # rail bending stiffness [N m^2] (E 210 GPa * I 3055 cm^4)
     m_r: float = 60.0                # rail mass per length [kg/m]
     xi_r: float = 0.02               # rail modal damping ratio [-]

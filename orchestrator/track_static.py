@@ -9,9 +9,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import read_model_description, simulate_fmu
+from fmpy import simulate_fmu
 
-from orchestrator.cosim.coupled import TRACK_LAYERS as LAYER_OUTPUTS  # noqa: E402
+from orchestrator.cosim.coupled import TRACK_LAYERS as LAYER_OUTPUTS
+from orchestrator.cosim.fmu_io import parameter_values, read_description
 
 
 @dataclass(frozen=True)
@@ -35,12 +36,12 @@ class StaticReport:
 
 def run_track_static(fmu: Path, load: float = 100e3, layer: int = 1) -> StaticReport:
     """Static start under ``load`` [N] at the probe (mid-track) sleeper; 10 steps of 1 ms."""
-    md = read_model_description(str(fmu))
+    md = read_description(Path(fmu))
     names = {v.name for v in md.modelVariables}
     if "load[1].force" not in names:
         raise ValueError(f"{fmu} is not a railtrack track FMU (no load[1].force)")
     n = 100
-    x = (n // 2 - 0.5) * 0.65
+    x = (n // 2 - 0.5) * float(parameter_values(md)["d"])  # the sleeper nearest mid-track
     outputs = [f"probe.{k}.displacement" for k in LAYER_OUTPUTS] + ["probe.subgrade_force", "track_length", "probe.x"]
     res = simulate_fmu(
         str(fmu), stop_time=0.01, output_interval=1e-3, step_size=1e-3,

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from orchestrator.experiments.run_task import scenario_from_dict
+
 from orchestrator.experiments import study
 from orchestrator.asphalt.layer_params import subballast_parameters
 from orchestrator.asphalt.materials import DAR1_5, HMA_RFI
@@ -58,7 +60,7 @@ def test_tasks_share_the_irregularity_seed_and_realisation_index_across_cases(tm
     for t in refined:
         std = next(u for u in tasks if u["case"] == t["case"] and u["realization"] == 0 and u["variant"] == "standard")
         assert t["scenario"]["irregularity"] == std["scenario"]["irregularity"]
-        assert t["scenario"]["step"] == pytest.approx(0.5 * study._scenario(std["scenario"]).comm_step)
+        assert t["scenario"]["step"] == pytest.approx(0.5 * scenario_from_dict(std["scenario"]).comm_step)
         assert t["scenario"]["track_parameters"]["n_modes_rail"] == 2 * 4 * 160
         assert Path(t["run_dir"]).name == f"{t['case']}_r0_refined"
 
@@ -76,15 +78,15 @@ def test_run_case_records_an_error_instead_of_raising(tmp_path, fmu_dir):
             "scenario": {"track_fmu": str(tmp_path / "missing.fmu"), "vehicle_fmu": str(tmp_path / "missing2.fmu"),
                          "track_parameters": {"n_sleepers": 60}, "irregularity": {"kind": "none"}, "plots": False}}
     row = run_case(task)
-    assert row["status"] == "error" and "does not exist" in row["reason"]
+    assert row["status"] == "failed" and "does not exist" in row["reason"]
     assert math.isnan(row["max_subgrade_force"])
-    assert json.loads((tmp_path / "x_r0" / "summary.json").read_text())["status"] == "error"
+    assert json.loads((tmp_path / "x_r0" / "summary.json").read_text())["status"] == "failed"
     # a bad value is rejected by the track FMU itself at initialisation; its message reaches the row
     bad = dict(task, scenario=dict(task["scenario"], track_fmu=str(fmu_dir / "track.fmu"),
                                    vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
                                    end_time=0.01, track_parameters={"n_sleepers": 60, "layer": 1, "K_sb": -1.0}))
     row = run_case(bad)
-    assert row["status"] == "error", row
+    assert row["status"] == "failed", row
     assert "fmi2ExitInitializationMode failed with status 3" in row["reason"]
     assert "K_sb = -1.0 is outside the accepted range (0, inf)" in row["reason"]
 
@@ -233,7 +235,7 @@ def test_reduced_study_writes_everything_and_survives_a_failed_case(fmu_dir, tmp
     for name in ("hma_rfi_17", "ocl", "broken"):
         for lab in ("r0", "r1", "smooth"):
             s = json.loads((out / "runs" / f"{name}_{lab}" / "summary.json").read_text())
-            assert s["status"] == ("error" if name == "broken" else "completed")
+            assert s["status"] == ("failed" if name == "broken" else "completed")
 
     for f in ("summary.csv", "runs.csv", "study.json", "report.md", "figure6_deflections.png",
               "figure6d_subgrade_force.png", "figure7_accelerations.png"):
@@ -264,7 +266,7 @@ def test_reduced_study_writes_everything_and_survives_a_failed_case(fmu_dir, tmp
         assert ln.count(" | ") == 5, ln  # six cells: no unescaped pipe inside a cell
     assert {c.key: c.status for c in res.claims}["a"] == "N/A"  # no DAR1.5 case in this reduced study
     assert {c.key for c in res.claims if c.status in ("PASS", "FAIL")} == {"b", "d"}
-    assert "broken_r0 | error" in report
+    assert "broken_r0 | failed" in report
     assert len(res.irregularity_share) == 1
     assert "Refined runs were **skipped**" in report
 

@@ -249,9 +249,9 @@ def test_sweep_on_an_existing_scheduler_ships_the_fmus_as_bytes(fmu_dir, tmp_pat
     # the task needs no shared path: the client's FMU paths do not exist; the bytes come with the task
     spec = sweep_from_dict({"base": _base(fmu_dir), "axes": {"speed": [25.0]}})
     case = plan_sweep(spec).cases[0]
-    from orchestrator.experiments.sweep import _scenario_kwargs
+    from orchestrator.experiments.run_task import scenario_dict
 
-    kw = _scenario_kwargs(case.scenario)
+    kw = scenario_dict(case.scenario)
     kw.update(track_fmu="/nonexistent/client/track.fmu", vehicle_fmu="/nonexistent/client/vehicle.fmu")
     files = {"track.fmu": (fmu_dir / "track.fmu").read_bytes(),
              "vehicle.fmu": (fmu_dir / "vehicle_aln668.fmu").read_bytes()}

@@ -22,7 +22,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fmu_track.model import SLEEPER_SPACING
 from orchestrator.asphalt.materials import AsphaltMaterial
+
+LOAD_FREQUENCY_HZ = 2.0
+"""Sub-ballast load frequency at 90 km/h [Hz] (the paper, section 6: ALn 668 at 90 km/h)."""
 
 __all__ = [
     "TrackGeometry",
@@ -69,7 +73,7 @@ class TrackGeometry:
     limit_overlap: cap the along-track footprint at the sleeper spacing (default True).
     """
 
-    sleeper_spacing: float = 0.65
+    sleeper_spacing: float = SLEEPER_SPACING
     support_length: float = 0.95
     sleeper_width: float = 0.30
     ballast_depth: float = 0.35
@@ -209,14 +213,14 @@ class SubballastParameters:
 
 
 def subballast_parameters(material: AsphaltMaterial, temperature_c: float,
-                          load_frequency_hz: float = 2.0,
+                          load_frequency_hz: float = LOAD_FREQUENCY_HZ,
                           geometry: TrackGeometry = TrackGeometry()) -> SubballastParameters:
     """Derive (m_sb, EI_sb, xi_sb, K_sb, C_sb) at temperature [degC] and load frequency [Hz].
 
     E = |E*|(T, f), eta = tan(phi(T, f)); m_sb = rho b_eff h; EI_sb = E b_eff h^3 / 12;
     xi_sb = eta / 2; K_sb = pyramid stiffness of the sub-ballast under the ballast pyramid's
     footprint; C_sb = eta K_sb / (2 pi f) (viscous equivalent of hysteretic damping at f only).
-    Default load frequency 2 Hz [the paper, section 6: ALn 668 at 90 km/h].
+    Default load frequency :data:`LOAD_FREQUENCY_HZ`.
     """
     _check("load_frequency_hz [Hz]", load_frequency_hz, 0.0)
     E = float(material.modulus(temperature_c, load_frequency_hz))

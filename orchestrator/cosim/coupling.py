@@ -22,10 +22,12 @@ t_n+1:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from orchestrator.cosim.coupled import CoupledFmus
+from orchestrator.cosim.fmu_io import parameter_values, read_description
 
 
 class CouplingScheme:
@@ -179,7 +181,10 @@ def shortest_wavelength(sc) -> float | None:
     sharp (a measured profile, or no fade-in, so the start is a jump in slope)."""
     ir = sc.irregularity
     if ir.kind == "none":
-        return float(sc.track_parameters.get("d", 0.65))
+        vals = parameter_values(read_description(Path(sc.track_fmu)), sc.track_parameters)
+        if "d" not in vals:
+            raise ValueError(f"track FMU {sc.track_fmu} declares no parameter d (sleeper spacing [m])")
+        return float(vals["d"])
     if ir.kind == "fra" and ir.ramp > 0:
         return float(ir.lambda_min)
     return None

@@ -41,15 +41,28 @@ class Plan:
     n_steps: int
 
 
-def track_geometry(sc: Scenario) -> tuple[float, tuple]:
-    """Track length l [m] and evaluation zone [m] from the scenario and the FMU's defaults."""
+#: track FMU parameters the master plans a pass with (docs/interface.md, section 6)
+GEOMETRY_PARAMETERS = {"n_sleepers": "number of sleepers N [-]", "d": "sleeper spacing [m]",
+                       "zone_start_fraction": "start of the evaluation zone [-] of the track length",
+                       "zone_end_fraction": "end of the evaluation zone [-] of the track length"}
+
+
+def track_values(sc: Scenario) -> dict:
+    """The track FMU's parameter values (its start values, the scenario's on top); ValueError
+    when it lacks a geometry parameter the master needs."""
     vals = parameter_values(read_description(Path(sc.track_fmu)), sc.track_parameters)
+    missing = [f"{k} ({what})" for k, what in GEOMETRY_PARAMETERS.items() if k not in vals]
+    if missing:
+        raise ValueError(f"track FMU {sc.track_fmu} declares no parameter " + ", ".join(missing) +
+                         ": the master plans the pass from them (docs/interface.md, the track side)")
+    return vals
 
-    def val(name, default):  # default: for a track FMU that does not declare the parameter
-        return vals.get(name, default)
 
-    length = int(val("n_sleepers", 100)) * float(val("d", 0.65))
-    zone = (float(val("zone_start_fraction", 0.3)) * length, float(val("zone_end_fraction", 0.7)) * length)
+def track_geometry(sc: Scenario) -> tuple[float, tuple]:
+    """Track length l = N d [m] and evaluation zone [m] from the track FMU's parameters."""
+    vals = track_values(sc)
+    length = int(vals["n_sleepers"]) * float(vals["d"])
+    zone = (float(vals["zone_start_fraction"]) * length, float(vals["zone_end_fraction"]) * length)
     return length, zone
 
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-LOAD_FREQUENCY_HZ = 2.0
-"""Sub-ballast load frequency at 90 km/h [Hz] (the paper, section 6)."""
+from orchestrator.asphalt.layer_params import LOAD_FREQUENCY_HZ
+
 MATERIALS = ("HMA-RFI", "DAR1.5")
 """The asphalt mixes of the paper (Table 1), names of :mod:`orchestrator.asphalt.materials` presets."""
 TEMPERATURES = (10.0, 17.0, 25.0)

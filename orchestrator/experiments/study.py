@@ -27,7 +27,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -186,23 +185,18 @@ def study_cases(quick: bool, settings: StudySettings | None = None) -> list[Case
     return cases
 
 
-def _scenario(kw: dict):
-    """The Scenario of a task's scenario dict."""
-    from orchestrator.cosim.scenario import IrregularityConfig, Scenario
-
-    kw = dict(kw)
-    kw["irregularity"] = IrregularityConfig(**kw["irregularity"])
-    kw["track_parameters"] = dict(kw["track_parameters"])
-    return Scenario(**kw)
-
-
 def _refined_task(task: dict, settings: StudySettings, out_dir: Path | None) -> dict:
     """The task at refine_step_factor x its communication step and refine_modes_factor x its
     rail and sub-ballast mode counts (both as the scenario would resolve them)."""
-    sc = _scenario(task["scenario"])
+    from orchestrator.cosim.run import track_values
+    from orchestrator.experiments.run_task import scenario_from_dict
+
+    sc = scenario_from_dict(task["scenario"])
+    names = ("n_modes_rail", "n_modes_subballast")
     tp = dict(sc.track_parameters)
-    for name, default in (("n_modes_rail", 200), ("n_modes_subballast", 200)):
-        tp[name] = int(settings.refine_modes_factor) * int(tp.get(name, default))
+    vals = tp if all(n in tp for n in names) else track_values(sc)  # else the FMU's defaults
+    for name in names:
+        tp[name] = int(settings.refine_modes_factor) * int(vals[name])
     scen = dict(task["scenario"], track_parameters=tp, step=sc.comm_step * settings.refine_step_factor,
                 source=task["scenario"]["source"] + ", refined")
     label = run_label(task["case"], task["realization"], "refined")
@@ -351,46 +345,39 @@ def run_settings(summary: dict) -> dict:
 def run_case(case_dict: dict) -> dict:
     """Run one (case, realisation) task from :func:`make_tasks`; never raises.
 
-    Returns a row: case, realization, status ('completed', 'failed', 'interrupted' or
-    'error' when the run could not start), reason, wall_time [s], simulated_time [s],
-    run_dir, and the :data:`METRICS` in SI units (NaN unless completed).
+    Returns a row: case, realization, variant, status ('completed', 'failed', 'interrupted'),
+    reason, wall_time [s], simulated_time [s], run_dir, and the :data:`METRICS` in SI units
+    (NaN unless completed). A bad track parameter fails at the FMU's initialisation, before
+    any step, with the FMU's own message in the reason.
     """
-    t0 = time.perf_counter()
-    row = {"case": case_dict.get("case"), "realization": case_dict.get("realization"),
-           "variant": case_dict.get("variant", "standard"),
-           "status": "error", "reason": "", "wall_time": _NAN, "simulated_time": _NAN,
-           "run_dir": case_dict.get("run_dir"), **{k: _NAN for k in METRICS}}
-    try:
-        from orchestrator.cosim.run import run
+    from orchestrator.experiments.run_task import run_scenario
 
-        # a bad track parameter fails at the FMU's initialisation, before any step, with the
-        # FMU's own message in the reason (orchestrator.cosim.fmu_io.FmuCallError)
-        result = run(_scenario(case_dict["scenario"]))
-        s = result.summary
-        row.update(status=s["status"], reason=s.get("reason", ""), simulated_time=float(s["simulated_time"]))
+    row = {"case": case_dict.get("case"), "realization": case_dict.get("realization"),
+           "variant": case_dict.get("variant", "standard"), "run_dir": case_dict.get("run_dir"),
+           **{k: _NAN for k in METRICS}}
+    oc = run_scenario(case_dict["scenario"])
+    row.update(status=oc.status, reason=oc.reason, wall_time=oc.wall_time, simulated_time=oc.simulated_time)
+    s = oc.summary
+    if s is not None:
         row["settings"] = run_settings(s)
         if s["status"] == "completed":
             row.update(_metrics(s))
             row["readings"] = _reading_metrics(s, _metrics(s))
             row.update(_share_metrics(s))
-        if row["run_dir"]:
-            result.write(Path(row["run_dir"]), plots=False)
-    except Exception as exc:  # noqa: BLE001 - a failed run must not stop the study
-        row.update(status="error", reason=f"{type(exc).__name__}: {exc}")
-        if row["run_dir"]:
-            try:
-                d = Path(row["run_dir"])
-                d.mkdir(parents=True, exist_ok=True)
-                (d / "summary.json").write_text(json.dumps(
-                    {"status": "error", "reason": row["reason"], "task": case_dict}, indent=2, default=str),
-                    encoding="utf-8")
-            except OSError as write_exc:  # keep the run's reason; say what could not be written
-                row["reason"] += f" (and {row['run_dir']}/summary.json could not be written: {write_exc})"
-    row["wall_time"] = time.perf_counter() - t0
+    if not row["run_dir"]:
+        return row
+    d = Path(row["run_dir"])
+    try:
+        if oc.result is not None:
+            oc.result.write(d, plots=False)
+        else:
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "summary.json").write_text(json.dumps(
+                {"status": oc.status, "reason": oc.reason, "task": case_dict}, indent=2, default=str),
+                encoding="utf-8")
+    except OSError as write_exc:  # keep the run's reason; say what could not be written
+        row["reason"] += f" (and {d} could not be written: {write_exc})"
     return row
-
-
-# --------------------------------------------------------------------------- statistics
 
 
 @dataclass(frozen=True)

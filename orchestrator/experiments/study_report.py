@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.experiments.study import (
-    CLAIM_TEXT, DEFLECTION_FORCE, ELEMENTS, GRAVITY_READINGS, HEADLINE_READING, METRICS, READINGS,
+    CLAIM_TEXT, DEFLECTION_FORCE, ELEMENTS, HEADLINE_READING, METRICS, READINGS,
     TEMPERATURES, ClaimResult, Comparison, run_label,
 )
 
@@ -472,7 +472,7 @@ def _claims_section(res) -> list[str]:
     else:
         why = (f"The runs do not provide the absolute reading (no `readings` block in their summaries), so "
                f"the claims are judged **train-induced** here; the paper's own quantity would be the absolute "
-               f"one (§6). " + WHY_ABSOLUTE)
+               "one (§6). " + WHY_ABSOLUTE)
     lines = [REPORT_SECTIONS[4], "",
              f"**Verdicts under the {reading.replace('_', '-')} reading** ({READINGS[reading]}). {why}", "",
              "Each claim is judged on the means over realisations (relative differences of means; bands "

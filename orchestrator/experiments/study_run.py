@@ -80,7 +80,7 @@ def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict
 
 def _error_row(task: dict) -> dict:
     return {"case": task["case"], "realization": task["realization"], "variant": task.get("variant", "standard"),
-            "status": "error", "reason": "", "wall_time": _NAN, "simulated_time": _NAN,
+            "status": "failed", "reason": "", "wall_time": _NAN, "simulated_time": _NAN,
             "run_dir": task.get("run_dir"), **{k: _NAN for k in METRICS}}
 
 

@@ -17,7 +17,7 @@ from fmu_track.model import TrackModel, TrackParameters
 from fmu_contact.contact import HertzContact, hertz_coefficient
 from orchestrator.cosim.fmu_io import parameter_values, read_description
 from orchestrator.reference.monolithic import MonolithicProblem, solve_fixed_step
-from orchestrator.cosim.run import make_profile, plan_pass, ramped, track_geometry
+from orchestrator.cosim.run import make_profile, plan_pass, ramped, track_geometry, track_values
 from orchestrator.cosim.scenario import Scenario
 
 _VEHICLES = {
@@ -56,10 +56,10 @@ def reference_problem(sc: Scenario):
     c_h = sc.c_h if sc.c_h is not None else hertz_coefficient(sc.wheel_radius)
     problem = MonolithicProblem(track, vehicle, HertzContact(c_h), profile, sc.speed, plan.x0)
     xs = track.x_sleepers
-    vals = parameter_values(read_description(Path(sc.track_fmu)), sc.track_parameters)
-    probe = int(np.argmin(np.abs(xs - vals.get("probe_fraction", 0.5) * track.l)))
-    zone = np.flatnonzero((xs >= vals.get("zone_start_fraction", 0.3) * track.l) &
-                          (xs <= vals.get("zone_end_fraction", 0.7) * track.l))
+    vals = track_values(sc)
+    probe = int(np.argmin(np.abs(xs - vals["probe_fraction"] * track.l)))
+    zone = np.flatnonzero((xs >= vals["zone_start_fraction"] * track.l) &
+                          (xs <= vals["zone_end_fraction"] * track.l))
     return problem, plan, probe, zone
 
 

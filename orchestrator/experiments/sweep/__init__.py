@@ -39,7 +39,7 @@ from __future__ import annotations
 from orchestrator.experiments.cases import TRACK_CASES  # noqa: F401
 from orchestrator.experiments.sweep.spec import AXES, OUTPUT_UNITS, OUTPUTS, PlotSpec, SweepSpec, load_sweep, sweep_from_dict  # noqa: F401
 from orchestrator.experiments.sweep.plan import SweepCase, SweepPlan, case_id_of, case_scenario, file_identity, plan_sweep, referenced_fmus  # noqa: F401
-from orchestrator.experiments.sweep.task import _scenario_kwargs, run_case_task  # noqa: F401
+from orchestrator.experiments.sweep.task import run_case_task  # noqa: F401
 from orchestrator.experiments.sweep.runner import SweepResult, run_sweep  # noqa: F401
 from orchestrator.experiments.sweep.plots import plot_sweep, read_summary  # noqa: F401
 

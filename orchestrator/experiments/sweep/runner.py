@@ -16,7 +16,8 @@ from typing import Any, Callable
 from orchestrator.experiments.sweep.plan import SweepCase, plan_sweep
 from orchestrator.experiments.sweep.plots import plot_sweep
 from orchestrator.experiments.sweep.spec import _NAN, _STATUS_COLUMNS, _TIME_COLUMNS, OUTPUTS, SweepSpec
-from orchestrator.experiments.sweep.task import _scenario_kwargs, run_case_task
+from orchestrator.experiments.run_task import scenario_dict
+from orchestrator.experiments.sweep.task import run_case_task
 from orchestrator.cosim.results import jsonable
 from orchestrator.cosim.scenario import as_dict
 
@@ -178,7 +179,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                     for path in c.files().values():
                         if path not in shared:
                             shared[path] = ex.share(plan.file_data[path])
-                    task = {"case_id": c.case_id, "scenario": _scenario_kwargs(c.scenario), "settings": c.settings}
+                    task = {"case_id": c.case_id, "scenario": scenario_dict(c.scenario), "settings": c.settings}
                     jobs.append(Job(c.case_id, (task, {role: shared[p] for role, p in c.files().items()})))
                 with ex.stream(run_case_task, jobs) as stream:
                     for oc in stream:

@@ -9,16 +9,9 @@ import traceback
 from pathlib import Path
 
 from orchestrator.experiments.sweep.spec import _LAYERS, _NAN, OUTPUTS
-from orchestrator.cosim.scenario import IrregularityConfig, Scenario, as_dict
 
 
 # --------------------------------------------------------------------------- one case (on a worker)
-
-
-def _scenario_kwargs(sc: Scenario) -> dict:
-    d = as_dict(sc)
-    d.pop("comm_step")
-    return d
 
 
 def _outputs(summary: dict) -> dict:
@@ -45,13 +38,13 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
     unless computed), ``wall_time`` [s] (the whole task), ``simulated_time`` [s], ``worker``
     and ``files`` (name -> bytes: summary.json, series.csv, plots, error.txt on failure).
     """
+    from orchestrator.experiments.run_task import run_scenario
+
     t0 = time.perf_counter()
     out = {"case_id": task.get("case_id"), "status": "failed", "reason": "", "outputs": {k: _NAN for k in OUTPUTS},
            "wall_time": _NAN, "simulated_time": _NAN, "worker": f"{socket.gethostname()}:{os.getpid()}",
            "files": {}}
     try:
-        from orchestrator.cosim.run import run
-
         with tempfile.TemporaryDirectory(prefix="railtrack-case-") as tmp:
             tmp = Path(tmp)
             for role, data in files.items():
@@ -62,29 +55,28 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
             if irr.get("kind") == "csv":
                 origin["csv"] = irr["csv"]
                 irr["csv"] = str(tmp / "profile.csv")
-            kw.update(track_fmu=str(tmp / "track.fmu"), vehicle_fmu=str(tmp / "vehicle.fmu"),
-                      irregularity=IrregularityConfig(**irr), track_parameters=dict(kw["track_parameters"]),
-                      vehicle_parameters=dict(kw["vehicle_parameters"]))
-            result = run(Scenario(**kw))
-            s = result.summary
-            # report the client's paths, not the worker's temporary copies
-            s["scenario"].update(track_fmu=origin["track_fmu"], vehicle_fmu=origin["vehicle_fmu"])
-            if "csv" in origin:
-                s["scenario"]["irregularity"]["csv"] = origin["csv"]
-            s["fmus"]["track"]["path"], s["fmus"]["vehicle"]["path"] = origin["track_fmu"], origin["vehicle_fmu"]
-            s["sweep"] = {"case_id": task.get("case_id"), "settings": task.get("settings", {}), "worker": out["worker"]}
-            res_dir = tmp / "result"
-            written = result.write(res_dir, plots=bool(kw.get("plots", False)))
-            out["files"] = {p.name: p.read_bytes() for p in written}
-            out.update(status=s["status"], reason=s.get("reason", ""), outputs=_outputs(s),
-                       simulated_time=float(s["simulated_time"]))
-            if s["status"] != "completed":
-                out["files"]["error.txt"] = f"{s['status']}: {s.get('reason', '')}\n".encode()
-    except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - a failed case must not stop the sweep
+            kw.update(track_fmu=str(tmp / "track.fmu"), vehicle_fmu=str(tmp / "vehicle.fmu"), irregularity=irr)
+            oc = run_scenario(kw)
+            out.update(status=oc.status, reason=oc.reason)
+            if oc.result is None:
+                out["files"]["error.txt"] = f"{oc.reason}\n\n{oc.traceback}".encode()
+            else:
+                s = oc.summary
+                # report the client's paths, not the worker's temporary copies
+                s["scenario"].update(track_fmu=origin["track_fmu"], vehicle_fmu=origin["vehicle_fmu"])
+                if "csv" in origin:
+                    s["scenario"]["irregularity"]["csv"] = origin["csv"]
+                s["fmus"]["track"]["path"], s["fmus"]["vehicle"]["path"] = origin["track_fmu"], origin["vehicle_fmu"]
+                s["sweep"] = {"case_id": task.get("case_id"), "settings": task.get("settings", {}),
+                              "worker": out["worker"]}
+                written = oc.result.write(tmp / "result", plots=bool(kw.get("plots", False)))
+                out["files"] = {p.name: p.read_bytes() for p in written}
+                out.update(outputs=_outputs(s), simulated_time=oc.simulated_time)
+                if s["status"] != "completed":
+                    out["files"]["error.txt"] = f"{s['status']}: {s['reason']}\n".encode()
+    except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - staging or writing failed; the sweep goes on
         out.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
                    reason=f"{type(exc).__name__}: {exc}")
         out["files"]["error.txt"] = f"{out['reason']}\n\n{traceback.format_exc()}".encode()
     out["wall_time"] = time.perf_counter() - t0
     return out
-
-
