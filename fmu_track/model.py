@@ -36,6 +36,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from fmu_track.constants import SLEEPER_SPACING
+
 LAYER_ASPHALT = 1
 LAYER_LUMPED = 2
 LAYER_NAMES = {LAYER_ASPHALT: "asphalt sub-ballast beam", LAYER_LUMPED: "lumped layer"}
@@ -48,8 +50,6 @@ GRAVITY_ABSOLUTE = 1     # outputs measured from the unloaded, weightless state 
 GRAVITY_REFERENCES = {GRAVITY_EQUILIBRIUM: "equilibrium", GRAVITY_ABSOLUTE: "absolute"}
 #: the four levels of the zone outputs, in the order of TrackModel.layer_values
 LAYER_KEYS = ("rail", "sleeper", "ballast", "layer3")
-SLEEPER_SPACING = 0.65
-"""Sleeper spacing d [m] (the paper, section 6)."""
 
 
 @dataclass(frozen=True)

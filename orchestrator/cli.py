@@ -1,14 +1,29 @@
-"""`railtrack` command line: a thin layer over the Python API."""
+"""`railtrack` command line: a thin layer over the Python API, every subcommand in one place.
+
+build, track-static, run (the co-simulation master, orchestrator.cosim), materials
+(orchestrator.asphalt), study and sweep (orchestrator.experiments), export-ssp
+(orchestrator.interop). Handlers return an exit code: 0 done, 1 a run/case/claim run failed
+(see each command), 2 bad input, 130 interrupted. The heavy imports happen in the handlers.
+"""
 from __future__ import annotations
 
 import argparse
-import importlib
+import json
+import math
 import sys
 from pathlib import Path
 
+from orchestrator.asphalt.layer_params import LOAD_FREQUENCY_HZ
+from orchestrator.asphalt.materials import preset_names
+from orchestrator.experiments.cases import PAPER_CASES
+
 DEFAULT_BUILD = Path("build")
+#: the SSP parameter sets, one per case of the catalogue
+CASE_NAMES = tuple(tc.ssp_name for tc in PAPER_CASES)
+DEFAULT_SSP_OUT = Path("build/railtrack.ssp")
 
 
+# ------------------------------------------------------------------ build, track-static, run
 def _build(args) -> int:
     from orchestrator.cosim.build_all import build_all
 
@@ -19,7 +34,7 @@ def _build(args) -> int:
 
 def _track_static(args) -> int:
     from orchestrator.cosim.build_all import build_all, stale_fmus
-    from orchestrator.track_static import run_track_static
+    from orchestrator.cosim.track_static import run_track_static
 
     fmu = Path(args.out) / "track.fmu"
     if args.rebuild or fmu in stale_fmus(Path(args.out)):
@@ -67,6 +82,231 @@ def _run(args) -> int:
     return 0 if result.ok else 1
 
 
+# ------------------------------------------------------------------ materials
+def _add_materials(subparsers) -> None:
+    p = subparsers.add_parser(
+        "materials",
+        help="asphalt sub-ballast materials: fit 4PB data, show modulus/damping/track parameters",
+        description="Asphalt sub-ballast materials (see docs/materials.md).",
+    )
+    sub = p.add_subparsers(dest="materials_command", metavar="{fit,show}")
+    sub.required = True
+
+    pf = sub.add_parser("fit", help="fit master curve + shift + phase-angle model to a CSV")
+    pf.add_argument("data", metavar="DATA.csv",
+                    help="columns temperature_c, frequency_hz, modulus_mpa, "
+                         "and phase_angle_deg or damping_ratio")
+    pf.add_argument("--out", default="results/materials", metavar="DIR",
+                    help="output folder for the plot and the fitted parameters (default: %(default)s)")
+    pf.add_argument("--shift", choices=("arrhenius", "wlf"), default="arrhenius",
+                    help="time-temperature shift model (default: %(default)s)")
+    pf.add_argument("--t-ref", type=float, default=20.0, metavar="T",
+                    help="reference temperature [degC] (default: %(default)s)")
+    pf.set_defaults(func=_cmd_fit)
+
+    ps = sub.add_parser("show", help="print modulus, damping and derived sub-ballast parameters")
+    ps.add_argument("--material", default="HMA-RFI", metavar="NAME",
+                    help=f"one of {', '.join(preset_names())} (default: %(default)s)")
+    ps.add_argument("--temperature", type=float, action="append", metavar="T",
+                    help="temperature [degC]; repeat for several (default: 10, 17, 25)")
+    ps.add_argument("--frequency", type=float, default=LOAD_FREQUENCY_HZ, metavar="F",
+                    help="load frequency [Hz] (default: %(default)s, the paper's section 6)")
+    ps.set_defaults(func=_cmd_show)
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from orchestrator.asphalt.materials import fit_master_curve, plot_fit, read_4pb_csv
+
+    try:
+        data = read_4pb_csv(args.data)
+        res = fit_master_curve(data, shift=args.shift, t_ref_c=args.t_ref)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(res.summary())
+    out = Path(args.out)
+    stem = Path(args.data).stem
+    png = plot_fit(res, data, out / f"{stem}_fit.png")
+    js = out / f"{stem}_fit.json"
+    js.write_text(json.dumps({
+        "source": str(args.data),
+        "shift": res.shift.kind,
+        "t_ref_c": res.shift.t_ref_c,
+        "params": res.params,
+        "std_errors": {k: (v if math.isfinite(v) else None) for k, v in res.std_errors.items()},
+        "rms_log10_modulus": res.rms_log10_modulus,
+        "rms_damping": res.rms_damping,
+        "damping_quantity": res.damping_quantity,
+        "units": {"delta": "log10 MPa", "alpha": "log10 MPa", "activation_energy": "J/mol",
+                  "c2": "K", "phi_max": "rad", "log10_fr_peak": "log10 Hz", "width": "decades"},
+    }, indent=2) + "\n", encoding="utf-8")
+    print(f"plot: {png}\nparameters: {js}")
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from orchestrator.asphalt.layer_params import TrackGeometry, subballast_parameters
+    from orchestrator.asphalt.materials import get_preset
+    from orchestrator.experiments.cases import TEMPERATURES
+
+    temps = args.temperature if args.temperature else list(TEMPERATURES)
+    try:
+        mat = get_preset(args.material)
+        geo = TrackGeometry()
+        rows = [(t, subballast_parameters(mat, t, args.frequency, geo)) for t in temps]
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{mat.name}: density {mat.density:g} kg/m^3, binder {mat.binder_pct:g} %, "
+          f"rubber {mat.rubber_pct:g} %, air voids {mat.air_voids_pct:g} %")
+    print(f"  {mat.notes}")
+    print(f"  geometry: h = {geo.subballast_thickness:g} m, b_eff = {geo.effective_beam_width:.3f} m, "
+          f"load frequency {args.frequency:g} Hz")
+    hdr = (f"{'T [degC]':>9s} {'|E*| [MPa]':>11s} {'phi [deg]':>9s} {'eta [-]':>8s} "
+           f"{'m_sb [kg/m]':>11s} {'EI_sb [N m2]':>12s} {'xi_sb [-]':>9s} {'K_sb [N/m]':>11s} "
+           f"{'C_sb [N s/m]':>12s}")
+    print(hdr)
+    for t, p in rows:
+        phi = math.degrees(math.atan(p.loss_factor))
+        print(f"{t:9.1f} {p.modulus / 1e6:11.0f} {phi:9.2f} {p.loss_factor:8.4f} {p.m_sb:11.1f} "
+              f"{p.EI_sb:12.4g} {p.xi_sb:9.4f} {p.K_sb:11.4g} {p.C_sb:12.4g}")
+    return 0
+
+
+# ------------------------------------------------------------------ study
+def _add_study(subparsers) -> None:
+    p = subparsers.add_parser(
+        "study",
+        help="the paper's study: HMA-RFI/DAR1.5 at 10/17/25 °C and OCL, claims table, report",
+        description="Run the seven track cases over R irregularity realisations on local processes, "
+                    "write summary.csv, figures and report.md, and print the claims table (docs/study.md).",
+    )
+    p.add_argument("--quick", action="store_true",
+                   help="one realisation, no smooth-track baseline (7 runs, < 3 min on 2 cores)")
+    p.add_argument("--realizations", type=int, metavar="R",
+                   help="number of irregularity realisations (default: 1 with --quick, else 5)")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: os.cpu_count())")
+    p.add_argument("--out", default="results/study", metavar="DIR", help="output folder (default: %(default)s)")
+    p.add_argument("--fmu-dir", default="build", metavar="DIR",
+                   help="folder with track.fmu and vehicle_aln668.fmu, built there if missing (default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_study)
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from orchestrator.experiments.study_report import claims_text
+    from orchestrator.experiments.study_run import run_study
+
+    if args.realizations is not None and args.realizations < 1:
+        print(f"error: --realizations must be >= 1, got {args.realizations}", file=sys.stderr)
+        return 2
+    if args.workers is not None and args.workers < 1:
+        print(f"error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return 2
+    try:
+        res = run_study(Path(args.out), quick=args.quick, realizations=args.realizations, workers=args.workers,
+                        progress=not args.quiet, fmu_dir=Path(args.fmu_dir))
+    except (ValueError, OSError) as exc:
+        print(f"error: the study could not run: {exc}", file=sys.stderr)
+        return 2
+    print(claims_text(res.claims, res.claims_reading))
+    n_bad = len(res.failed_rows)
+    print(f"{len(res.rows) - n_bad}/{len(res.rows)} runs completed in {res.wall_time:.1f} s on {res.workers} "
+          f"worker(s)" + (f"; {n_bad} failed (see the report, section 'Runs')" if n_bad else ""))
+    print(f"report: {res.paths['report.md']}")
+    return 0 if n_bad < len(res.rows) else 1
+
+
+# ------------------------------------------------------------------ export-ssp
+def _add_export_ssp(subparsers) -> None:
+    p = subparsers.add_parser(
+        "export-ssp",
+        help="write an SSP 1.0 package: track, vehicle and contact FMUs, one parameter set per case with the "
+             "static start computed offline (for libcosim, OMSimulator and other SSP hosts)")
+    p.add_argument("--case", default="HMA-RFI_17C",
+                   help="parameter set bound in SystemStructure.ssd: " + ", ".join(CASE_NAMES) + " (default HMA-RFI_17C)")
+    p.add_argument("--out", default=str(DEFAULT_SSP_OUT), help=f"output file (default {DEFAULT_SSP_OUT})")
+    p.add_argument("--config", help="scenario TOML for vehicle, speed, irregularity, contact and FMU paths "
+                                    "(default: the default scenario; its track parameters are overridden per case)")
+    p.add_argument("--step", type=float, default=None,
+                   help="communication step of the DefaultExperiment [s] (default: orchestrator.interop.ssp.DEFAULT_SSP_STEP, "
+                        "5e-6; see docs/toolchains.md)")
+    p.add_argument("--stop-time", type=float, help="stop time [s] (default: the end of the pass, as in `railtrack run`)")
+    p.set_defaults(func=_export_ssp)
+
+
+def _export_ssp(args) -> int:
+    from orchestrator.cosim.build_all import build_all
+    from orchestrator.cosim.scenario import Scenario, load_scenario
+    from orchestrator.interop.ssp import export_ssp, read_experiment
+
+    sc = load_scenario(Path(args.config)) if args.config else Scenario(plots=False)
+    defaults = Scenario()
+    default_paths = {defaults.track_fmu, defaults.vehicle_fmu}
+    if any(not Path(p).exists() and p in default_paths for p in (sc.track_fmu, sc.vehicle_fmu)):
+        print("building the FMUs into build/ ...")
+        build_all(Path("build"))
+    step = {} if args.step is None else {"step": args.step}
+    out = export_ssp(Path(args.out), scenario=sc, case=args.case, stop_time=args.stop_time, **step)
+    exp = read_experiment(out)
+    print(f"wrote {out} (case {args.case}; parameter sets: {', '.join(CASE_NAMES)}; "
+          f"DefaultExperiment {exp.start_time:g} .. {exp.stop_time:g} s, step {exp.step:g} s)")
+    return 0
+
+
+# ------------------------------------------------------------------ sweep
+def _add_sweep(subparsers) -> None:
+    p = subparsers.add_parser("sweep", help="run a parametric / Monte Carlo sweep on Dask (resumable)",
+                              description="Run every case of a sweep file (docs/sweeps.md) on a Dask cluster; "
+                                          "a rerun skips completed cases.")
+    p.add_argument("file", help="sweep TOML file (see examples/sweep_*.toml)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core); with "
+                                                "--scheduler: wait for this many workers")
+    p.add_argument("--out", help="output folder (default results/sweep/<name>, the sweep file's name or file name)")
+    p.add_argument("--strict", action="store_true", help="run nothing if any case is invalid")
+    p.add_argument("--force", action="store_true", help="rerun completed cases too")
+    p.add_argument("--dry-run", action="store_true", help="list and check the cases, run nothing")
+    p.add_argument("--no-plots", action="store_true", help="skip the [plots] of the sweep file")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_sweep)
+
+
+def _sweep(args) -> int:
+    from orchestrator.cosim.build_all import build_all, stale_fmus
+    from orchestrator.experiments.sweep import load_sweep, plan_sweep, referenced_fmus, run_sweep
+
+    spec = load_sweep(Path(args.file))
+    build = Path("build").resolve()
+    if any(p.parent == build for p in referenced_fmus(spec)) and stale_fmus(build):
+        print("building the FMUs into build/ (missing or older than the installed sources) ...")
+        build_all(build)
+    out = Path(args.out) if args.out else Path("results") / "sweep" / spec.name
+    if args.dry_run:
+        plan = plan_sweep(spec)
+        for c in plan.cases:
+            state = f"INVALID: {c.error}" if c.error else "ok"
+            print(f"{c.case_id}  " + ", ".join(f"{k}={'-' if v is None else v}" for k, v in c.settings.items())
+                  + f"  {state}")
+        print(f"{len(plan.cases)} cases, {len(plan.invalid)} invalid; results would go to {out}/")
+        return 1 if plan.invalid else 0
+    res = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
+                    strict=args.strict, force=args.force, plots=not args.no_plots)
+    n = len(res.rows) + len(res.pending)
+    done = sum(r["status"] == "completed" for r in res.rows)
+    print(f"{done}/{n} cases completed ({len(res.skipped)} before, {len(res.ran)} run now), "
+          f"{len(res.failed)} failed, {len(res.pending)} not run; {res.wall_time:.1f} s wall")
+    for r in res.rows:
+        if r["status"] != "completed":
+            print(f"  failed {r['case_id']}: {r['reason']}  (see {out}/cases/{r['case_id']}/error.txt)")
+    print(f"results in {out}/: summary.csv, cases/<case_id>/" + (", plots/" if res.plots else ""))
+    if res.interrupted:
+        print("interrupted: completed cases are kept; rerun the same command to resume", file=sys.stderr)
+        return 130
+    return 0 if res.complete else 1
+
+
+# ------------------------------------------------------------------ the parser
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="railtrack", description="Train-track co-simulation with FMUs")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -92,9 +332,10 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_run)
 
-    for module in ("orchestrator.materials_cli", "orchestrator.study_cli", "orchestrator.ssp_cli",
-                   "orchestrator.sweep_cli"):
-        importlib.import_module(module).register_cli(sub)  # a broken subcommand module is an error
+    _add_materials(sub)
+    _add_study(sub)
+    _add_export_ssp(sub)
+    _add_sweep(sub)
     return parser
 
 

@@ -1,8 +1,7 @@
-"""Tests for orchestrator.asphalt.materials and orchestrator.materials_cli (pure numpy/scipy, fast)."""
+"""Tests for orchestrator.asphalt.materials and the `railtrack materials` command (pure numpy/scipy, fast)."""
 
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from orchestrator.asphalt.materials import (
     plot_fit,
     read_4pb_csv,
 )
-from orchestrator.materials_cli import register_cli
+from orchestrator.cli import make_parser
 
 EXAMPLE_CSV = Path(__file__).resolve().parents[1] / "examples" / "materials_4pb_example.csv"
 PRESETS = (HMA_RFI, DAR1_5)
@@ -283,9 +282,7 @@ def test_plot_fit_writes_png(tmp_path):
 
 
 def _parser():
-    parser = argparse.ArgumentParser(prog="railtrack-test")
-    register_cli(parser.add_subparsers(dest="command", required=True))
-    return parser
+    return make_parser()
 
 
 def test_cli_show(capsys):

@@ -9,7 +9,6 @@ harsh case of bench/verify_coupling.py: the contact forces dip by 16 % right aft
 """
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import math
 import re
@@ -42,7 +41,7 @@ from orchestrator.interop.ssp import (
     run_libcosim,
     standard_cases,
 )
-from orchestrator.ssp_cli import CASE_NAMES, register_cli
+from orchestrator.cli import CASE_NAMES, make_parser
 
 STEP = 2e-5       # s, communication step of the comparison
 END = 0.1         # s
@@ -325,8 +324,7 @@ def test_a_measured_profile_travels_in_the_contact_fmu(fmu_dir, tmp_path):
 
 # ------------------------------------------------------------------ CLI and API checks
 def test_cli_registers_export_ssp_with_the_documented_defaults():
-    parser = argparse.ArgumentParser(prog="railtrack")
-    register_cli(parser.add_subparsers(dest="command", required=True))
+    parser = make_parser()
     args = parser.parse_args(["export-ssp"])
     # no --step: export_ssp's own default, DEFAULT_SSP_STEP (the DefaultExperiment test checks it)
     assert (args.case, args.out, args.step, args.config, args.stop_time) == (

@@ -1,5 +1,4 @@
 """The paper's study: cases, claim logic on synthetic numbers, a reduced study end to end, CLI."""
-import argparse
 import csv
 import json
 import math
@@ -10,7 +9,6 @@ import pytest
 
 from orchestrator.experiments.run_task import scenario_from_dict
 
-from orchestrator.experiments import study
 from orchestrator.asphalt.layer_params import subballast_parameters
 from orchestrator.asphalt.materials import DAR1_5, HMA_RFI
 from orchestrator.experiments.study import (
@@ -275,11 +273,9 @@ def test_reduced_study_writes_everything_and_survives_a_failed_case(fmu_dir, tmp
 
 
 def _parser():
-    from orchestrator.study_cli import register_cli
+    from orchestrator.cli import make_parser
 
-    p = argparse.ArgumentParser(prog="railtrack")
-    register_cli(p.add_subparsers(dest="command", required=True))
-    return p
+    return make_parser()
 
 
 def test_cli_arguments_and_defaults():

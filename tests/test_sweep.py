@@ -1,4 +1,4 @@
-"""Sweeps on Dask (orchestrator/experiments/sweep/, parallel.py, sweep_cli.py): same numbers as one-by-one
+"""Sweeps on Dask (orchestrator/experiments/sweep/, parallel.py, orchestrator/cli.py): same numbers as one-by-one
 runs, failures recorded, interrupt and resume, an external scheduler, plots, the sweep file."""
 import csv
 import json
@@ -16,7 +16,7 @@ import pytest
 from orchestrator.experiments.sweep import (
     OUTPUTS, load_sweep, plan_sweep, plot_sweep, read_summary, run_case_task, run_sweep, sweep_from_dict,
 )
-from orchestrator.sweep_cli import main as sweep_main
+from orchestrator.cli import main as sweep_main
 
 EXAMPLES = sorted((Path(__file__).parents[1] / "examples").glob("sweep_*.toml"))
 REPO = Path(__file__).parents[1]
@@ -221,7 +221,7 @@ def test_ctrl_c_in_a_terminal_stops_the_sweep_and_keeps_completed_cases(fmu_dir,
     cfg = _write_sweep_toml(tmp_path / "sweep.toml", _base(fmu_dir, end_time=0.1),
                             {"speed": [18.0, 19.0, 20.0, 21.0, 22.0, 23.0]})
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "orchestrator.sweep_cli", "sweep", str(cfg), "--out", str(out),
+    cmd = [sys.executable, "-m", "orchestrator.cli", "sweep", str(cfg), "--out", str(out),
            "--scheduler", executor.address, "--quiet", "--no-plots"]
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)

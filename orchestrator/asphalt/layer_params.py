@@ -22,8 +22,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fmu_track.model import SLEEPER_SPACING
-from orchestrator.asphalt.materials import AsphaltMaterial
+from typing import TYPE_CHECKING
+
+from fmu_track.constants import SLEEPER_SPACING
+
+if TYPE_CHECKING:
+    from orchestrator.asphalt.materials import AsphaltMaterial
 
 LOAD_FREQUENCY_HZ = 2.0
 """Sub-ballast load frequency at 90 km/h [Hz] (the paper, section 6: ALn 668 at 90 km/h)."""

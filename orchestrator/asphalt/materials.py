@@ -39,7 +39,6 @@ from pathlib import Path
 from typing import Literal, Union
 
 import numpy as np
-from scipy.optimize import least_squares
 
 __all__ = [
     "MPA",
@@ -601,6 +600,8 @@ def fit_master_curve(
     rheologically simple material); the standard errors come from this joint Jacobian,
     cov = s^2 (J^T J)^-1. All stages: scipy.optimize.least_squares (bounded 'trf').
     """
+    from scipy.optimize import least_squares  # only the fit needs it
+
     if not isinstance(data, FourPointBendingData):
         data = read_4pb_csv(data)
     if shift not in ("arrhenius", "wlf"):
