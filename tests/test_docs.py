@@ -35,14 +35,18 @@ def _project_files():
     )
 
 
-def test_no_citation_of_private_notes():
-    files = _project_files()
-    assert files, "no project files found"
+def _lines_matching(patterns) -> list[str]:
     hits = []
-    for path in files:
+    for path in _project_files():
         for lineno, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
-            if any(p.search(line) for p in FORBIDDEN):
+            if any(p.search(line) for p in patterns):
                 hits.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
+    return hits
+
+
+def test_no_citation_of_private_notes():
+    assert _project_files(), "no project files found"
+    hits = _lines_matching(FORBIDDEN)
     assert not hits, "cite the original source (docs/references.md) instead:\n" + "\n".join(hits)
 
 
@@ -83,11 +87,7 @@ ORGANISATION = [
 
 
 def test_no_words_about_how_the_work_is_organised():
-    hits = []
-    for path in _project_files():
-        for lineno, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
-            if any(p.search(line) for p in ORGANISATION):
-                hits.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
+    hits = _lines_matching(ORGANISATION)
     assert not hits, "\n".join(hits)
 
 
@@ -100,9 +100,5 @@ PAPER_AS_SEED = [
 
 
 def test_the_paper_is_not_called_the_seed():
-    hits = []
-    for path in _project_files():
-        for lineno, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
-            if any(p.search(line) for p in PAPER_AS_SEED):
-                hits.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
+    hits = _lines_matching(PAPER_AS_SEED)
     assert not hits, "\n".join(hits)
