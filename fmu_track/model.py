@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from fmu_track.constants import SLEEPER_SPACING
+from fmu_track.constants import LAYER_KEYS, SLEEPER_SPACING
 
 LAYER_ASPHALT = 1
 LAYER_LUMPED = 2
@@ -48,8 +48,6 @@ GRAVITY = 9.81
 GRAVITY_EQUILIBRIUM = 0  # outputs measured from the static equilibrium under self-weight
 GRAVITY_ABSOLUTE = 1     # outputs measured from the unloaded, weightless state (eq. 7-8)
 GRAVITY_REFERENCES = {GRAVITY_EQUILIBRIUM: "equilibrium", GRAVITY_ABSOLUTE: "absolute"}
-#: the four levels of the zone outputs, in the order of TrackModel.layer_values
-LAYER_KEYS = ("rail", "sleeper", "ballast", "layer3")
 
 
 @dataclass(frozen=True)

@@ -20,13 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from fmu_contact.contact import HertzContact
+from fmu_track.constants import LAYER_KEYS
 from orchestrator.cosim.fmu_io import FmuLoadError, FmuSlave
 from fmu_contact.irregularity import Profile
 
 WHEEL_QUANTITIES = ("force", "displacement", "velocity", "x", "static_force")
 VEHICLE_PARAMETERS = ("x0", "speed")
 LOAD_QUANTITIES = ("x", "force", "displacement", "velocity")
-TRACK_LAYERS = ("rail", "sleeper", "ballast", "layer3")
+TRACK_LAYERS = LAYER_KEYS
 """The track levels of the probe and envelope outputs (docs/interface.md), in this order."""
 TRACK_PROBES = tuple(
     [f"probe.{k}.displacement" for k in TRACK_LAYERS] + [f"probe.{k}.acceleration" for k in TRACK_LAYERS]
