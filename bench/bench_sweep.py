@@ -23,6 +23,7 @@ from _common import ensure_fmus
 
 from orchestrator.experiments.parallel import DaskExecutor
 from orchestrator.experiments.sweep import run_sweep, sweep_from_dict
+from orchestrator.cosim.results import is_completed
 
 
 def _warm() -> bool:
@@ -51,7 +52,7 @@ def timed_sweep(spec, workers: int) -> dict:
             t1 = time.perf_counter()
             res = run_sweep(spec, Path(tmp) / "sweep", executor=ex, progress=False, plots=False)
             wall = time.perf_counter() - t1
-    assert res.complete, [r["reason"] for r in res.rows if r["status"] != "completed"]
+    assert res.complete, [r["reason"] for r in res.rows if not is_completed(r["status"])]
     case_wall = sum(r["wall_time"] for r in res.rows)
     return {"workers": workers, "wall": wall, "startup": startup, "cases": len(res.rows),
             "sum_case_wall": case_wall, "load_before": load}

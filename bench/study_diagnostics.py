@@ -18,6 +18,8 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from orchestrator.cosim.results import is_completed
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
@@ -90,7 +92,7 @@ def table(rows: list[dict]) -> str:
              "ballast max \\|acc.\\| [m/s²] | layer-3 max \\|acc.\\| [m/s²] | rail max \\|acc.\\| [m/s²] |",
              "|---|---|---|---|---|---|"]
     for r in rows:
-        if r["status"] != "completed":
+        if not is_completed(r["status"]):
             lines.append(f"| {r['label']} | {r['status']}: {r['reason']} | | | | |")
             continue
         ref = base["ocl" if r["group"] == "ocl" else "one"] if r["group"] != "modes" else None
@@ -105,7 +107,7 @@ def table(rows: list[dict]) -> str:
 
 def findings(rows: list[dict]) -> str:
     """The sentences the text relies on, computed from the rows (so the text quotes no number)."""
-    by = {r["label"]: r for r in rows if r["status"] == "completed"}
+    by = {r["label"]: r for r in rows if is_completed(r["status"])}
     hma, ocl = by.get("HMA-RFI 17 °C (study case)"), by.get("OCL (study case)")
     light = next((r for k, r in by.items() if k.startswith("… M_oc")), None)
     stiff = by.get("… EI_sb × 100")

@@ -29,6 +29,7 @@ from orchestrator.cosim.run import run  # noqa: E402
 from orchestrator.cosim.scenario import MODES_PER_SLEEPER, DEFAULT_N_SLEEPERS  # noqa: E402
 
 from orchestrator.cosim.coupled import TRACK_LAYERS as LEVELS  # noqa: E402
+from orchestrator.cosim.results import is_completed  # noqa: E402
 
 
 def one(fmus: Path, h: float, K: int, interpolate: bool) -> dict:
@@ -38,7 +39,7 @@ def one(fmus: Path, h: float, K: int, interpolate: bool) -> dict:
     with Timer() as t:
         r = run(sc)
     s = r.summary
-    if s["status"] != "completed":
+    if not is_completed(s["status"]):
         raise RuntimeError(f"run h = {h:g} s, K = {K} did not complete: {s['reason']}")
     return {"h": h, "K": K, "interpolate_inputs": interpolate, "wall_s": round(t.s, 2),
             "max_abs_acceleration": s["max_abs_acceleration"], "peak_contact_force": s["peak_contact_force"]}

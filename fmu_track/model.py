@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from fmu_common.memory import available_memory, format_bytes
 from fmu_track.constants import LAYER_KEYS, SLEEPER_SPACING
 
 LAYER_ASPHALT = 1
@@ -121,6 +122,24 @@ class TrackParameters:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} = {v!r} is outside the accepted range [0, inf)")
+        need, have = self.memory_estimate(), available_memory()
+        if have is not None and need > 0.8 * have:
+            raise ValueError(
+                f"n_sleepers = {self.n_sleepers}, n_modes_rail = {self.n_modes_rail}, n_modes_subballast = "
+                f"{self.n_modes_subballast} need about {format_bytes(need)} of memory (dense matrices of order "
+                f"{self.n_unknowns}); this machine has {format_bytes(have)} available: use fewer sleepers or modes")
+
+    @property
+    def n_unknowns(self) -> int:
+        """K + 2N + (K~ or N): the order of the track's mass, damping and stiffness matrices."""
+        n3 = self.n_modes_subballast if self.layer == LAYER_ASPHALT else self.n_sleepers
+        return int(self.n_modes_rail + 2 * self.n_sleepers + n3)
+
+    def memory_estimate(self) -> int:
+        """Bytes the model needs at its peak [B]: a few dense matrices of order
+        :attr:`n_unknowns` (the static LU and the step factorisation) and the N x K mode shapes."""
+        n, N = self.n_unknowns, int(self.n_sleepers)
+        return 8 * (3 * n * n + 2 * N * (int(self.n_modes_rail) + int(self.n_modes_subballast)))
 
     def with_(self, **changes) -> "TrackParameters":
         return replace(self, **changes)

@@ -15,7 +15,9 @@ from pathlib import Path
 
 from orchestrator.asphalt.layer_params import LOAD_FREQUENCY_HZ
 from orchestrator.asphalt.materials import preset_names
+from orchestrator.cosim.stop import EXIT_CODES, STOP
 from orchestrator.experiments.cases import PAPER_CASES
+from orchestrator.cosim.results import is_completed
 
 DEFAULT_BUILD = Path("build")
 #: the SSP parameter sets, one per case of the catalogue
@@ -46,19 +48,13 @@ def _track_static(args) -> int:
 
 def _run(args) -> int:
     from orchestrator.cosim.build_all import build_all, stale_fmus
+    from orchestrator.cosim.output_dir import ResultsFolder
     from orchestrator.cosim.run import run
     from orchestrator.cosim.scenario import Scenario, load_scenario
 
-    sc = load_scenario(Path(args.config)) if args.config else Scenario()
-    changes = {}
-    if args.vehicle:
-        changes["vehicle_fmu"] = args.vehicle
-    if args.scheme:
-        changes["scheme"] = args.scheme
-    if args.step:
-        changes["step"] = args.step
-    if args.end_time:
-        changes["end_time"] = args.end_time
+    sc = load_scenario(Path(args.config)) if args.config is not None else Scenario()
+    changes = {k: v for k, v in (("vehicle_fmu", args.vehicle), ("scheme", args.scheme), ("step", args.step),
+                                 ("end_time", args.end_time)) if v is not None}
     if changes:
         sc = sc.with_(**changes)
     sc.check()
@@ -67,10 +63,14 @@ def _run(args) -> int:
     if {sc.track_fmu, sc.vehicle_fmu} & default_paths and stale_fmus(Path("build")):
         print("building the FMUs into build/ (missing or older than the installed sources) ...")
         build_all(Path("build"))
-    result = run(sc, progress=not args.quiet)
-    paths = result.write(Path(args.out), plots=sc.plots)
+    with ResultsFolder(Path(args.out), overwrite=args.overwrite) as folder:  # checked and locked before the run
+        result = run(sc, progress=not args.quiet)
+        paths = result.write(folder.staging, plots=sc.plots)
+        out = folder.commit()
     s = result.summary
     print(f"status: {s['status']}{(' - ' + s['reason']) if s['reason'] else ''}")
+    for w in s["warnings"]:
+        print(f"warning: {w}")
     if "peak_contact_force" in s:
         print(f"peak contact force {s['peak_contact_force'] / 1e3:.2f} kN, minimum {s['min_contact_force'] / 1e3:.2f} kN, "
               f"dynamic amplification {s['dynamic_amplification']:.3f}")
@@ -78,8 +78,32 @@ def _run(args) -> int:
         print(f"max subgrade force in the zone {s['max_subgrade_force'] / 1e3:.2f} kN; max displacement [mm]: "
               + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in s["max_displacement"].items()))
     print(f"simulated {s['simulated_time']:.3f} s in {s['wall_time']:.1f} s wall ({s['scheme']}, step {s['step']:g} s)")
-    print(f"results in {Path(args.out)}/: " + ", ".join(p.name for p in paths))
+    print(f"results in {out}/: " + ", ".join(p.name for p in paths))
+    if s["stop_signal"]:
+        return EXIT_CODES[s["stop_signal"]]
     return 0 if result.ok else 1
+
+
+def _positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text} is outside the accepted range (0, inf)")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} is outside the accepted range 1, 2, ...")
+    return value
 
 
 # ------------------------------------------------------------------ materials
@@ -109,7 +133,7 @@ def _add_materials(subparsers) -> None:
                     help=f"one of {', '.join(preset_names())} (default: %(default)s)")
     ps.add_argument("--temperature", type=float, action="append", metavar="T",
                     help="temperature [degC]; repeat for several (default: 10, 17, 25)")
-    ps.add_argument("--frequency", type=float, default=LOAD_FREQUENCY_HZ, metavar="F",
+    ps.add_argument("--frequency", type=_positive_float, default=LOAD_FREQUENCY_HZ, metavar="F",
                     help="load frequency [Hz] (default: %(default)s, the paper's section 6)")
     ps.set_defaults(func=_cmd_show)
 
@@ -183,9 +207,9 @@ def _add_study(subparsers) -> None:
     )
     p.add_argument("--quick", action="store_true",
                    help="one realisation, no smooth-track baseline (7 runs, < 3 min on 2 cores)")
-    p.add_argument("--realizations", type=int, metavar="R",
+    p.add_argument("--realizations", type=_positive_int, metavar="R",
                    help="number of irregularity realisations (default: 1 with --quick, else 5)")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: os.cpu_count())")
+    p.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes (default: os.cpu_count())")
     p.add_argument("--out", default="results/study", metavar="DIR", help="output folder (default: %(default)s)")
     p.add_argument("--fmu-dir", default="build", metavar="DIR",
                    help="folder with track.fmu and vehicle_aln668.fmu, built there if missing (default: %(default)s)")
@@ -197,12 +221,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from orchestrator.experiments.study_report import claims_text
     from orchestrator.experiments.study_run import run_study
 
-    if args.realizations is not None and args.realizations < 1:
-        print(f"error: --realizations must be >= 1, got {args.realizations}", file=sys.stderr)
-        return 2
-    if args.workers is not None and args.workers < 1:
-        print(f"error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
-        return 2
     try:
         res = run_study(Path(args.out), quick=args.quick, realizations=args.realizations, workers=args.workers,
                         progress=not args.quiet, fmu_dir=Path(args.fmu_dir))
@@ -214,6 +232,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     print(f"{len(res.rows) - n_bad}/{len(res.rows)} runs completed in {res.wall_time:.1f} s on {res.workers} "
           f"worker(s)" + (f"; {n_bad} failed (see the report, section 'Runs')" if n_bad else ""))
     print(f"report: {res.paths['report.md']}")
+    if STOP:
+        print(f"study: {STOP.signal}: the partial results are written", file=sys.stderr)
+        return STOP.exit_code
     return 0 if n_bad < len(res.rows) else 1
 
 
@@ -228,10 +249,10 @@ def _add_export_ssp(subparsers) -> None:
     p.add_argument("--out", default=str(DEFAULT_SSP_OUT), help=f"output file (default {DEFAULT_SSP_OUT})")
     p.add_argument("--config", help="scenario TOML for vehicle, speed, irregularity, contact and FMU paths "
                                     "(default: the default scenario; its track parameters are overridden per case)")
-    p.add_argument("--step", type=float, default=None,
+    p.add_argument("--step", type=_positive_float, default=None,
                    help="communication step of the DefaultExperiment [s] (default: orchestrator.interop.ssp.DEFAULT_SSP_STEP, "
                         "5e-6; see docs/toolchains.md)")
-    p.add_argument("--stop-time", type=float, help="stop time [s] (default: the end of the pass, as in `railtrack run`)")
+    p.add_argument("--stop-time", type=_positive_float, help="stop time [s] (default: the end of the pass, as in `railtrack run`)")
     p.set_defaults(func=_export_ssp)
 
 
@@ -261,7 +282,7 @@ def _add_sweep(subparsers) -> None:
                                           "a rerun skips completed cases.")
     p.add_argument("file", help="sweep TOML file (see examples/sweep_*.toml)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=int, help="local worker processes (default: one per core); with "
+    p.add_argument("--workers", type=_positive_int, help="local worker processes (default: one per core); with "
                                                 "--scheduler: wait for this many workers")
     p.add_argument("--out", help="output folder (default results/sweep/<name>, the sweep file's name or file name)")
     p.add_argument("--strict", action="store_true", help="run nothing if any case is invalid")
@@ -293,11 +314,11 @@ def _sweep(args) -> int:
     res = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
                     strict=args.strict, force=args.force, plots=not args.no_plots)
     n = len(res.rows) + len(res.pending)
-    done = sum(r["status"] == "completed" for r in res.rows)
+    done = sum(is_completed(r["status"]) for r in res.rows)
     print(f"{done}/{n} cases completed ({len(res.skipped)} before, {len(res.ran)} run now), "
           f"{len(res.failed)} failed, {len(res.pending)} not run; {res.wall_time:.1f} s wall")
     for r in res.rows:
-        if r["status"] != "completed":
+        if not is_completed(r["status"]):
             print(f"  failed {r['case_id']}: {r['reason']}  (see {out}/cases/{r['case_id']}/error.txt)")
     print(f"results in {out}/: summary.csv, cases/<case_id>/" + (", plots/" if res.plots else ""))
     if res.interrupted:
@@ -312,12 +333,12 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     b = sub.add_parser("build", help="build the FMUs into build/")
-    b.add_argument("--loads", type=int, default=4, help="number of load points of the track FMU (default 4)")
+    b.add_argument("--loads", type=_positive_int, default=4, help="number of load points of the track FMU (default 4)")
     b.add_argument("--out", default=str(DEFAULT_BUILD), help="output folder (default build/)")
     b.set_defaults(func=_build)
 
     t = sub.add_parser("track-static", help="build the FMUs and run the track FMU under a static load")
-    t.add_argument("--load", type=float, default=100e3, help="load [N] (default 100 kN)")
+    t.add_argument("--load", type=_positive_float, default=100e3, help="load [N] (default 100 kN)")
     t.add_argument("--out", default=str(DEFAULT_BUILD), help="FMU folder (default build/)")
     t.add_argument("--rebuild", action="store_true", help="rebuild the FMUs first")
     t.set_defaults(func=_track_static)
@@ -327,8 +348,10 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="results/run", help="output folder (default results/run)")
     r.add_argument("--vehicle", help="vehicle FMU to use instead of the scenario's")
     r.add_argument("--scheme", help="coupling scheme: jacobi, extrapolated, implicit")
-    r.add_argument("--step", type=float, help="communication step [s]")
-    r.add_argument("--end-time", type=float, help="end time [s]")
+    r.add_argument("--step", type=_positive_float, help="communication step [s], > 0")
+    r.add_argument("--end-time", type=_positive_float, help="end time [s], > 0")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace an --out folder that already holds results (whole: no stale files stay)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_run)
 
@@ -340,10 +363,12 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from fmpy.fmi1 import FMICallException  # an FMU refused its parameters: its own message is in the text
+
     args = make_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, FMICallException) as exc:
         print(f"railtrack: error: {exc}", file=sys.stderr)
         return 2
 

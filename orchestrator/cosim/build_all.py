@@ -3,8 +3,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fmu_track.build import build_track_fmu
-
 
 def build_all(out: Path, n_loads: int = 4) -> list[Path]:
     """Build track.fmu (with ``n_loads`` load points), the vehicle FMUs and contact.fmu (with
@@ -12,6 +10,7 @@ def build_all(out: Path, n_loads: int = 4) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     from fmu_contact import build as contact_build
+    from fmu_track.build import build_track_fmu
     from fmu_vehicle import build as vehicle_build
 
     paths = [build_track_fmu(out / "track.fmu", n_loads=n_loads)]
@@ -20,21 +19,44 @@ def build_all(out: Path, n_loads: int = 4) -> list[Path]:
     return paths
 
 
+def _expected_hash(package: str) -> str:
+    """Source hash an FMU bundling ``package`` (and fmu_common) built from this checkout has."""
+    import importlib
+
+    import fmu_common
+    from fmu_common.build import package_dir, source_hash
+
+    return source_hash([package_dir(fmu_common), package_dir(importlib.import_module(package))])
+
+
 def stale_fmus(out: Path) -> list[Path]:
     """FMUs in ``out`` that are missing or were built from other sources than the installed ones."""
-    import fmu_common
-    import fmu_contact
-    import fmu_track
-    import fmu_vehicle
-    from fmu_common.build import fmu_config, package_dir, source_hash
+    from fmu_common.build import fmu_config
 
     out = Path(out)
-    common = package_dir(fmu_common)
-    vh = source_hash([common, package_dir(fmu_vehicle)])
-    expected = {
-        out / "track.fmu": source_hash([common, package_dir(fmu_track)]),
-        out / "vehicle_aln668.fmu": vh,
-        out / "vehicle_sprung.fmu": vh,
-        out / "contact.fmu": source_hash([common, package_dir(fmu_contact)]),
-    }
-    return [p for p, h in expected.items() if not p.exists() or fmu_config(p).get("source_hash") != h]
+    expected = {out / "track.fmu": "fmu_track", out / "vehicle_aln668.fmu": "fmu_vehicle",
+                out / "vehicle_sprung.fmu": "fmu_vehicle", out / "contact.fmu": "fmu_contact"}
+    hashes = {pkg: _expected_hash(pkg) for pkg in set(expected.values())}
+    return [p for p, pkg in expected.items() if not p.exists() or fmu_config(p).get("source_hash") != hashes[pkg]]
+
+
+def staleness(fmu: Path) -> str | None:
+    """A warning when ``fmu`` (any path) was built by this project from other sources than this
+    checkout's; None when it is current or was not built by this project (a foreign FMU)."""
+    import zipfile
+
+    from fmu_common.build import fmu_config
+
+    built = fmu_config(Path(fmu)).get("source_hash")
+    if not built:
+        return None
+    with zipfile.ZipFile(fmu) as z:
+        names = set(z.namelist())
+    pkgs = [p for p in ("fmu_track", "fmu_vehicle", "fmu_contact") if f"resources/{p}/__init__.py" in names]
+    if len(pkgs) != 1:
+        return None
+    expected = _expected_hash(pkgs[0])
+    if built == expected:
+        return None
+    return (f"{fmu} was built from other sources than this checkout's {pkgs[0]} (source hash {built[:12]}, "
+            f"checkout {expected[:12]}): its results follow its own code; `railtrack build` rebuilds it")

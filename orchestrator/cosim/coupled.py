@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_contact.contact import HertzContact
+from orchestrator.cosim.build_all import staleness
 from fmu_track.constants import LAYER_KEYS
 from orchestrator.cosim.fmu_io import FmuLoadError, FmuSlave
 from fmu_contact.irregularity import Profile
@@ -141,6 +142,8 @@ class CoupledFmus:
         self.static_forces = np.zeros(n)
         self.speed = 0.0
         self.current: Interface | None = None
+        #: what the run should report about its FMUs (built from other sources than the checkout)
+        self.warnings = [w for w in (staleness(vehicle_path), staleness(track_path)) if w]
 
     @property
     def time(self) -> float:
@@ -236,6 +239,31 @@ class CoupledFmus:
     def free(self, saved) -> None:
         self.vehicle.free_state(saved[0])
         self.track.free_state(saved[1])
+
+    def rollback_problems(self, P0: np.ndarray) -> list[str]:
+        """Save, step, restore, step again (forces ramping from P0 to 1.05 P0 [N]), restore:
+        what differs bit for bit between the two steps, per FMU (empty: rollback works). An
+        FMU that does not declare canGetAndSetFMUstate is not stepped."""
+        problems = [f"the {role} FMU {slave.path.name} declares canGetAndSetFMUstate = false"
+                    for role, slave in (("vehicle", self.vehicle), ("track", self.track))
+                    if not slave.md.coSimulation.canGetAndSetFMUstate]
+        if problems:
+            return problems
+        saved = self.save()
+        P1 = 1.05 * np.asarray(P0, float)
+        runs = []
+        for _ in range(2):
+            itf = self.step(P0, P1)
+            runs.append(({"wheel displacement": itf.z_w, "wheel velocity": itf.v_w, "wheel position": itf.x_w},
+                         {"rail displacement": itf.z_r, "rail velocity": itf.v_r, "probes": self.probes().copy()}))
+            self.restore(saved)
+        self.free(saved)
+        for i, (role, slave) in enumerate((("vehicle", self.vehicle), ("track", self.track))):
+            differ = [name for name, a in runs[0][i].items() if not np.array_equal(a, runs[1][i][name])]
+            if differ:
+                problems.append(f"the {role} FMU {slave.path.name} does not restore its state "
+                                f"({', '.join(differ)} differ after save, step, restore, step)")
+        return problems
 
     def probes(self) -> np.ndarray:
         return self.track.get(self.ch_probe)

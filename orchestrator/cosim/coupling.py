@@ -31,10 +31,16 @@ from orchestrator.cosim.fmu_io import parameter_values, read_description
 
 
 class CouplingScheme:
-    """Base class. ``name``; ``start(sys, P0)``; ``advance(sys) -> P_next``; ``stats``."""
+    """Base class. ``name``; ``start(sys, P0)``; ``advance(sys) -> P_next``; ``stats``;
+    ``warnings()``: what the run should report (empty when all went as designed)."""
 
     name = "base"
     default_step = 1e-4  # s
+    #: the scheme saves and restores the FMUs' state (a rollback self-test runs first)
+    rolls_back = False
+
+    def warnings(self) -> list[str]:
+        return []
 
     def step_for(self, sc) -> float:
         """Communication step [s] for the scenario ``sc`` when it gives none."""
@@ -81,6 +87,7 @@ class Implicit(CouplingScheme):
     tol: float = 1e-4          # contact residual, relative to the static wheel load [-]
     max_iter: int = 8
     name: str = field(default="implicit", init=False)
+    rolls_back: bool = field(default=True, init=False)
     default_step: float = field(default=1.5e-4, init=False)
 
     #: largest default step for smooth excitation [s] (bench/bench_equal_accuracy.py)
@@ -101,9 +108,17 @@ class Implicit(CouplingScheme):
 
     def start(self, sys, P0):
         super().start(sys, P0)
-        self.stats.update(iterations=0, not_converged=0, max_residual=0.0)
+        self.stats.update(iterations=0, not_converged=0, max_residual=0.0, worst_not_converged=0.0, steps=0)
         self.scale = float(np.max(sys.static_forces))
         self.S = self._compliance(sys, P0)
+
+    def warnings(self) -> list[str]:
+        n = self.stats.get("not_converged", 0)
+        if not n:
+            return []
+        return [f"the implicit scheme did not converge in {n} of {self.stats['steps']} steps ({self.max_iter} "
+                f"iterations; worst residual {self.stats['worst_not_converged']:.3g} of the largest static wheel "
+                f"load, tolerance {self.tol:g}): those steps were accepted as they were; a smaller step converges"]
 
     def _compliance(self, sys, P0) -> np.ndarray:
         """S[i, j] = -d(delta_i(t+h)) / d(P_end_j) [m/N] (force ramping from P0), by finite differences."""
@@ -163,10 +178,12 @@ class Implicit(CouplingScheme):
                 break
             if it == self.max_iter:
                 self.stats["not_converged"] += 1
+                self.stats["worst_not_converged"] = max(self.stats["worst_not_converged"], res)
                 break
             P_next = self._solve_model(sys.contact, delta + self.S @ P_next, P_next, eye)
             sys.restore(saved)
         self.stats["iterations"] += it
+        self.stats["steps"] += 1
         self.stats["max_residual"] = max(self.stats["max_residual"], res)
         sys.free(saved)
         # accept the force the FMUs were stepped with (within tol of Hertz(delta)): the next

@@ -7,6 +7,7 @@ array so a co-simulation step costs one fmi2GetReal/fmi2SetReal call per batch.
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 import zipfile
 import xml.etree.ElementTree as ET
@@ -117,6 +118,52 @@ def parameter_values(md, overrides: dict | None = None) -> dict:
            if v.causality == "parameter" and v.start is not None}
     out.update(overrides or {})
     return out
+
+
+def parameter_problems(md, values: dict, where: str) -> list[str]:
+    """What is wrong with ``values`` (name -> value) for the FMU of ``md``, one line each,
+    naming ``where.<name>``: an unknown variable (with the closest name), a value of the wrong
+    type (a string for a number, a fraction for an Integer, anything but true/false for a
+    Boolean), a non-finite Real, or one outside the variable's declared min/max."""
+    from orchestrator.cosim.scenario import did_you_mean
+
+    variables = {v.name: v for v in md.modelVariables}
+    out = []
+    for name, value in values.items():
+        v = variables.get(name)
+        if v is None:
+            out.append(f"{where}.{name}: {md.modelName} has no variable {name!r}{did_you_mean(name, variables)}")
+            continue
+        label = f"{where}.{name} = {value!r}"
+        is_bool, is_int = isinstance(value, bool), isinstance(value, int) and not isinstance(value, bool)
+        if v.type == "Real":
+            if is_bool or not isinstance(value, (int, float)) or not math.isfinite(value):
+                out.append(f"{label} must be a finite number ({v.unit or 'no unit'})" if v.unit else
+                           f"{label} must be a finite number")
+                continue
+        elif v.type in ("Integer", "Enumeration"):
+            if not is_int:
+                out.append(f"{label} must be an integer")
+                continue
+        elif v.type == "Boolean":
+            if not is_bool:
+                out.append(f"{label} must be true or false")
+                continue
+        elif not isinstance(value, str):
+            out.append(f"{label} must be a string")
+            continue
+        lo, hi = (typed_value(v.type, b) if b is not None else None for b in (v.min, v.max))
+        if v.type in ("Real", "Integer", "Enumeration") and (lo is not None and value < lo or hi is not None and value > hi):
+            out.append(f"{label} is outside the accepted range [{'-inf' if lo is None else lo}, "
+                       f"{'inf' if hi is None else hi}]" + (f" {v.unit}" if getattr(v, "unit", None) else ""))
+    return out
+
+
+def check_parameter_values(path: Path, values: dict, where: str) -> None:
+    """ValueError listing :func:`parameter_problems` of ``values`` for the FMU at ``path``."""
+    problems = parameter_problems(read_description(Path(path)), values, where)
+    if problems:
+        raise ValueError("; ".join(problems))
 
 
 def read_description(path: Path):

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fmu_common.memory import available_memory, format_bytes
 from orchestrator.cosim.coupled import TRACK_PROBES
 
 WHEEL_CHANNELS = ("contact_force", "wheel_displacement", "rail_displacement", "irregularity", "wheel_x")
@@ -24,6 +25,11 @@ class Recorder:
     def __init__(self, n_wheels: int, capacity: int, every: int):
         self.n, self.every = n_wheels, every
         self.names = channel_names(n_wheels)
+        need, have = 8 * capacity * len(self.names), available_memory()
+        if have is not None and need > 0.5 * have:
+            raise ValueError(
+                f"recording {capacity} points of {len(self.names)} channels needs {format_bytes(need)} of memory; "
+                f"this machine has {format_bytes(have)} available: raise output.interval or shorten the run")
         self.data = np.full((capacity, len(self.names)), np.nan)
         self.count = 0
 

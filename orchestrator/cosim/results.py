@@ -28,6 +28,16 @@ def _wheel_fields(series, prefix):
     return [n for n in series.dtype.names if n.startswith(prefix + "[")]
 
 
+#: statuses of a run that went to its end (with warnings: e.g. steps the implicit scheme did not
+#: converge; the summary's ``warnings`` list says what)
+COMPLETED = ("completed", "completed_with_warnings")
+
+
+def is_completed(status: str | None) -> bool:
+    """True for a run that went to its end (:data:`COMPLETED`)."""
+    return status in COMPLETED
+
+
 @dataclass
 class Result:
     """``series``: structured array (time first); ``summary``: JSON-able dict."""
@@ -44,7 +54,7 @@ class Result:
 
     @property
     def ok(self) -> bool:
-        return self.summary["status"] == "completed"
+        return is_completed(self.summary["status"])
 
     def contact_forces(self) -> np.ndarray:
         """(n_records, n_wheels) contact forces [N]."""

@@ -18,11 +18,12 @@ import numpy as np
 from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus
 from orchestrator.cosim.coupling import make_scheme, shortest_wavelength
-from orchestrator.cosim.fmu_io import parameter_values, read_description
+from orchestrator.cosim.fmu_io import check_parameter_values, parameter_values, read_description
 from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
 from orchestrator.cosim.recording import Recorder
 from orchestrator.cosim.results import Result, versions
 from orchestrator.cosim.scenario import Scenario, as_dict
+from orchestrator.cosim.stop import StopRequest, stop_on_signals
 
 
 class BlowUp(RuntimeError):
@@ -61,6 +62,10 @@ def track_values(sc: Scenario) -> dict:
 def track_geometry(sc: Scenario) -> tuple[float, tuple]:
     """Track length l = N d [m] and evaluation zone [m] from the track FMU's parameters."""
     vals = track_values(sc)
+    for name in ("n_sleepers", "d"):
+        if not vals[name] > 0:
+            raise ValueError(f"track.parameters.{name} = {vals[name]!r} is outside the accepted range (0, inf) "
+                             f"({GEOMETRY_PARAMETERS[name]})")
     length = int(vals["n_sleepers"]) * float(vals["d"])
     zone = (float(vals["zone_start_fraction"]) * length, float(vals["zone_end_fraction"]) * length)
     return length, zone
@@ -164,12 +169,14 @@ def run(sc: Scenario, progress: bool = False) -> Result:
     """
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _run(sc, progress)
+    with threadpool_limits(limits=1, user_api="blas"), stop_on_signals() as stop:
+        return _run(sc, progress, stop)
 
 
-def _run(sc: Scenario, progress: bool) -> Result:
+def _run(sc: Scenario, progress: bool, stop: StopRequest) -> Result:
     sc.check()
+    check_parameter_values(sc.track_fmu, sc.track_parameters, "track.parameters")
+    check_parameter_values(sc.vehicle_fmu, sc.vehicle_parameters, "vehicle.parameters")
     c_h = sc.c_h if sc.c_h is not None else hertz_coefficient(sc.wheel_radius)
     contact = HertzContact(c_h)
     length, zone = track_geometry(sc)
@@ -192,6 +199,13 @@ def _run(sc: Scenario, progress: bool) -> Result:
         itf = sysf.initialize(track_set, plan.x0, sc.speed)
         track_set = dict(track_set, start_static=True)
         P = sysf.forces(itf)
+        if scheme.rolls_back:
+            problems = sysf.rollback_problems(P)
+            if problems:
+                raise ValueError(
+                    f"the {scheme.name} scheme rolls the FMUs back every step, but " + "; ".join(problems)
+                    + ": give the FMU a full state (pythonfmu: build with --handle-state and save the whole model "
+                      "in its state), or run with --scheme extrapolated")
         every = max(1, int(round(sc.output_interval / h)))
         recorder = Recorder(sysf.n, plan.n_steps // every + 1, every)
         monitor = ContactMonitor(sysf.n)
@@ -211,10 +225,13 @@ def _run(sc: Scenario, progress: bool) -> Result:
                     recorder.record(sysf.time, P, itf, sysf.probes())
                 if bar is not None:
                     bar.update(1)
+                if stop:  # SIGINT/SIGTERM arrived during the step: stop at its boundary
+                    status, reason = "interrupted", stop.reason(sysf.time)
+                    break
         finally:
             if bar is not None:
                 bar.close()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # a second Ctrl-C, or one outside the step loop's handlers
         status, reason = "interrupted", f"interrupted by the user (Ctrl-C) at t = {sysf.time:.6g} s"
     except BlowUp as exc:
         status, reason = "failed", str(exc)
@@ -224,12 +241,15 @@ def _run(sc: Scenario, progress: bool) -> Result:
             raise
         status, reason = "failed", f"{type(exc).__name__}: {exc} (at t = {sysf.time:.6g} s)"
     wall = time.perf_counter() - wall0
+    warnings = list(sysf.warnings) + (scheme.warnings() if recorder is not None else [])
+    if status == "completed" and warnings:
+        status = "completed_with_warnings"
     try:
         envelopes = sysf.envelopes() if recorder is not None else {}
     except Exception:  # noqa: BLE001
         envelopes = {}
     summary = {
-        "status": status, "reason": reason,
+        "status": status, "reason": reason, "stop_signal": stop.signal, "warnings": warnings,
         "scenario": as_dict(sc), "scheme": scheme.name, "step": h,
         "continuous_loads": {"track": sysf.track_ramps, "vehicle": sysf.vehicle_ramps},
         "simulated_time": sysf.time, "wall_time": wall,

@@ -155,14 +155,38 @@ def _positive(name: str, value, unit: str) -> None:
 
 
 # ---------------------------------------------------------------------- TOML
-_TOP = {"scheme", "step", "end_time", "margin", "interpolate_inputs", "track", "vehicle", "contact", "irregularity", "output"}
-_SECTIONS = {
-    "track": {"fmu", "parameters"},
-    "vehicle": {"fmu", "speed", "x0", "parameters"},
-    "contact": {"wheel_radius", "c_h"},
-    "irregularity": {f.name for f in fields(IrregularityConfig)},
-    "output": {"interval", "plots", "blowup_displacement"},
+#: the TOML type of every key: "real" (a number), "int", "bool", "str", "table"
+_KEY_TYPES = {
+    "": {"scheme": "str", "step": "real", "end_time": "real", "margin": "real", "interpolate_inputs": "bool"},
+    "track": {"fmu": "str", "parameters": "table"},
+    "vehicle": {"fmu": "str", "speed": "real", "x0": "real", "parameters": "table"},
+    "contact": {"wheel_radius": "real", "c_h": "real"},
+    "irregularity": {"kind": "str", "track_class": "int", "seed": "int", "realization": "int", "lambda_min": "real",
+                     "lambda_max": "real", "n_harmonics": "int", "csv": "str", "ramp": "real"},
+    "output": {"interval": "real", "plots": "bool", "blowup_displacement": "real"},
 }
+_SECTIONS = {sec: set(types) for sec, types in _KEY_TYPES.items() if sec}
+_TOP = set(_KEY_TYPES[""]) | set(_SECTIONS)
+_TYPE_WORDS = {"real": "a number", "int": "an integer", "bool": "true or false", "str": "a string",
+               "table": "a table"}
+
+
+def type_ok(value, kind: str) -> bool:
+    """Whether a TOML ``value`` has the type ``kind`` ("real", "int", "bool", "str", "table")."""
+    if kind == "real":
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind == "int":
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, {"bool": bool, "str": str, "table": dict}[kind])
+
+
+def _check_types(data: dict) -> None:
+    for sec, types in _KEY_TYPES.items():
+        part = data if sec == "" else data.get(sec, {})
+        for key, kind in types.items():
+            if key in part and not type_ok(part[key], kind):
+                name = key if sec == "" else f"{sec}.{key}"
+                raise ValueError(f"{name} = {part[key]!r} must be {_TYPE_WORDS[kind]}")
 
 
 def did_you_mean(word: str, valid, list_all: bool = False) -> str:
@@ -192,6 +216,7 @@ def scenario_from_dict(data: dict, source: str = "dict", base_dir: Path | None =
         for k in part:
             if k not in keys:
                 raise unknown_key(k, keys, f"[{sec}]")
+    _check_types(data)
     d = Scenario()
     tr, ve, co, ir, out = (data.get(s, {}) for s in ("track", "vehicle", "contact", "irregularity", "output"))
 
@@ -229,6 +254,10 @@ def read_toml(path: Path, what: str = "scenario") -> dict:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ValueError(f"{what} file {path} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"{what} file {path} is a directory, not a TOML file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{what} file {path} cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{what} file {path} is not valid TOML: {exc}") from None
 

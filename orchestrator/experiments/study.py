@@ -36,6 +36,7 @@ import numpy as np
 if TYPE_CHECKING:
     from orchestrator.asphalt.layer_params import SubballastParameters
 
+from orchestrator.cosim.results import is_completed  # noqa: E402
 from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, MATERIALS, OCL, PAPER_CASES, TEMPERATURES, TrackCase  # noqa: E402
 
 __all__ = [
@@ -360,7 +361,7 @@ def run_case(case_dict: dict) -> dict:
     s = oc.summary
     if s is not None:
         row["settings"] = run_settings(s)
-        if s["status"] == "completed":
+        if is_completed(s["status"]):
             row.update(_metrics(s))
             row["readings"] = _reading_metrics(s, _metrics(s))
             row.update(_share_metrics(s))
@@ -412,7 +413,7 @@ def case_statistics(rows: list[dict], cases: list[Case], realizations: int,
         for m in METRICS:
             vals = np.full(realizations, np.nan)
             for row in rows:
-                if (row["case"] == c.name and row["status"] == "completed" and _is_standard(row)
+                if (row["case"] == c.name and is_completed(row["status"]) and _is_standard(row)
                         and row["realization"] is not None and 0 <= row["realization"] < realizations):
                     vals[row["realization"]] = row_value(row, m, reading)
             ok = vals[np.isfinite(vals)]
@@ -426,7 +427,7 @@ def baseline_statistics(rows: list[dict], cases: list[Case]) -> dict[str, dict[s
     """{case name: {metric: value}} of the smooth-track runs (realization = -1; NaN if absent)."""
     out = {c.name: {m: _NAN for m in METRICS} for c in cases}
     for row in rows:
-        if row["realization"] == -1 and row["status"] == "completed" and row["case"] in out and _is_standard(row):
+        if row["realization"] == -1 and is_completed(row["status"]) and row["case"] in out and _is_standard(row):
             out[row["case"]] = {m: row[m] for m in METRICS}
     return out
 
@@ -643,7 +644,7 @@ def reading_statistics(rows: list[dict], cases: list[Case], realizations: int, r
             out[c.name] = per
         return out
     if reading != "train_induced" and not any(
-            reading in (r.get("readings") or {}) for r in rows if r["status"] == "completed" and _is_standard(r)):
+            reading in (r.get("readings") or {}) for r in rows if is_completed(r["status"]) and _is_standard(r)):
         return None
     return case_statistics(rows, cases, realizations, reading)
 
@@ -652,7 +653,7 @@ def refined_values(rows: list[dict], reading: str = "train_induced") -> dict[str
     """{case: {metric: value}} of the completed refined runs under a gravity reading."""
     out = {}
     for r in rows:
-        if r.get("variant") == "refined" and r["status"] == "completed":
+        if r.get("variant") == "refined" and is_completed(r["status"]):
             out[r["case"]] = {m: row_value(r, m, reading) for m in METRICS}
     return out
 
@@ -688,7 +689,7 @@ def decomposition(rows: list[dict], cases: list[Case], realizations: int) -> dic
     with_beam = case_statistics(rows, cases, realizations, "absolute_with_beam")
     out = {}
     for c in cases:
-        mine = [r for r in rows if r["case"] == c.name and r["status"] == "completed" and _is_standard(r)
+        mine = [r for r in rows if r["case"] == c.name and is_completed(r["status"]) and _is_standard(r)
                 and r["realization"] is not None and r["realization"] >= 0]
         per = {}
         for m in DEFLECTION_FORCE:
@@ -788,7 +789,7 @@ def write_summary_csv(path: Path, cases: list[Case], stats: dict, rows: list[dic
         w = csv.writer(fh)
         w.writerow(summary_columns())
         for c in cases:
-            n_fail = sum(1 for r in rows if r["case"] == c.name and r["status"] != "completed" and _is_standard(r)
+            n_fail = sum(1 for r in rows if r["case"] == c.name and not is_completed(r["status"]) and _is_standard(r)
                          and r["realization"] is not None and r["realization"] >= 0)
             line = [c.name, c.material or "OCL", "" if c.temperature_c is None else f"{c.temperature_c:g}",
                     c.layer, stats[c.name]["max_subgrade_force"].n, n_fail]
@@ -850,7 +851,7 @@ class StudyResult:
 
     @property
     def failed_rows(self) -> list[dict]:
-        return [r for r in self.rows if r["status"] != "completed"]
+        return [r for r in self.rows if not is_completed(r["status"])]
 
     @property
     def standard_rows(self) -> list[dict]:

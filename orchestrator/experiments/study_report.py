@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.cosim.results import is_completed
 from orchestrator.experiments.study import (
     CLAIM_TEXT, DEFLECTION_FORCE, ELEMENTS, HEADLINE_READING, METRICS, READINGS,
     TEMPERATURES, ClaimResult, Comparison, run_label,
@@ -636,7 +637,7 @@ def _numerical_section(res) -> list[str]:
         return lines + ["Refined runs were **skipped** (quick mode, or `StudySettings.refined = False`): no "
                         "numerical-error estimate, and no comparison is judged robust. The full study "
                         "(`railtrack study`) runs one refined run per case.", ""]
-    done = [r for r in refined if r["status"] == "completed"]
+    done = [r for r in refined if is_completed(r["status"])]
     ref = res.run_settings["refined"]
     lines += [f"One refined run per case: realisation 0 at {res.settings.refine_step_factor:g} × the "
               f"communication step and {res.settings.refine_modes_factor} × the rail and sub-ballast modes "

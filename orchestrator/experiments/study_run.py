@@ -12,12 +12,14 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+from orchestrator.cosim.stop import sigterm_as_interrupt, stop_on_signals
 from orchestrator.experiments.study import (
     _NAN, CLAIM_TEXT, FMU_NAMES, HEADLINE_READING, METRICS, READINGS, Case, ClaimResult, Comparison, StudyResult,
     StudySettings, baseline_statistics, case_statistics, evaluate_readings, make_tasks, refined_values, run_case,
     run_label, study_cases, study_settings, write_runs_csv, write_summary_csv,
 )
 from orchestrator.experiments.study_report import claims_measured, write_figures, write_report
+from orchestrator.cosim.results import is_completed
 
 __all__ = ["run_study", "study_data"]
 
@@ -58,22 +60,37 @@ def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict
     def done(row):
         rows.append(row)
         bar.update(1)
-        bar.set_postfix(failed=sum(r["status"] != "completed" for r in rows))
+        bar.set_postfix(failed=sum(not is_completed(r["status"]) for r in rows))
+
+    def stopped(stop) -> str:
+        what = "stopped by SIGTERM" if stop.signal == "SIGTERM" else "interrupted by the user (Ctrl-C)"
+        return f"{what} after {len(rows)} of {len(tasks)} runs"
 
     try:
-        if workers == 1:
-            for t in tasks:
-                done(run_case(t))
+        if workers == 1:  # the runs' step loops read the request between steps
+            with stop_on_signals() as stop:
+                try:
+                    for t in tasks:
+                        done(run_case(t))
+                        if stop:
+                            return rows, stopped(stop)
+                except KeyboardInterrupt:  # between two runs, or a second Ctrl-C
+                    stop.signal = stop.signal or "SIGINT"
+                    return rows, stopped(stop)
             return rows, ""
         from orchestrator.experiments.parallel import DaskExecutor, Job
 
         by_key = {_task_key(t): t for t in tasks}
-        with DaskExecutor(workers=workers) as ex, ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
-            for oc in stream:
-                done(oc.value if oc.ok else {**_error_row(by_key[oc.key]), "reason": oc.error})
+        with sigterm_as_interrupt() as stop:
+            try:
+                with DaskExecutor(workers=workers) as ex, \
+                        ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
+                    for oc in stream:
+                        done(oc.value if oc.ok else {**_error_row(by_key[oc.key]), "reason": oc.error})
+            except KeyboardInterrupt:
+                stop.signal = stop.signal or "SIGINT"
+                return rows, stopped(stop)
         return rows, ""
-    except KeyboardInterrupt:
-        return rows, f"interrupted by the user (Ctrl-C) after {len(rows)} of {len(tasks)} runs"
     finally:
         bar.close()
 
@@ -172,7 +189,7 @@ def study_data(res: StudyResult) -> dict:
         "mode": res.mode, "requested_settings": asdict(res.settings), "wall_time": res.wall_time,
         "workers": res.workers, "fmu_source": str(res.fmu_dir), "fmu_snapshot": res.fmus,
         "run_settings": res.run_settings,
-        "n_runs": len(res.rows), "n_completed": sum(r["status"] == "completed" for r in res.rows),
+        "n_runs": len(res.rows), "n_completed": sum(is_completed(r["status"]) for r in res.rows),
         "run_wall_times": [r["wall_time"] for r in res.rows],
         "cases": [{"name": c.name, "label": c.label, "material": c.material, "temperature_c": c.temperature_c,
                    "layer": c.layer, "track_parameters": c.track_parameters} for c in res.cases],
@@ -191,7 +208,7 @@ def study_data(res: StudyResult) -> dict:
             for key in CLAIM_TEXT for n, r in res.readings.items()],
         "readings_all_claims_hold": [n for n, r in res.readings.items() if r["all_hold"]],
         "refined_runs": {"run": bool(res.settings.refined), "n": len(refined_done),
-                         "n_completed": sum(r["status"] == "completed" for r in refined_done),
+                         "n_completed": sum(is_completed(r["status"]) for r in refined_done),
                          "step_factor": res.settings.refine_step_factor,
                          "modes_factor": res.settings.refine_modes_factor,
                          "reason": "" if res.settings.refined else "skipped (quick mode or settings.refined = False)"},

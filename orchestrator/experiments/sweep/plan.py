@@ -11,7 +11,7 @@ from typing import Any
 
 from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, OCL, TrackCase
 from orchestrator.experiments.sweep.spec import SweepSpec, _axis_target, _column
-from orchestrator.cosim.scenario import Scenario, as_dict, scenario_from_dict, unknown_key
+from orchestrator.cosim.scenario import Scenario, as_dict, scenario_from_dict
 
 
 # --------------------------------------------------------------------------- expansion
@@ -178,7 +178,7 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
     kept with ``error`` set (recorded as failed by :func:`run_sweep`). Duplicate runs (same
     case id, e.g. the OCL at several temperatures) are kept once.
     """
-    from orchestrator.cosim.fmu_io import read_description
+    from orchestrator.cosim.fmu_io import parameter_problems, read_description
 
     file_data: dict[str, bytes] = {}
     digests: dict[str, str] = {}
@@ -196,9 +196,9 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
                              f"writes the FMUs into build/") from None
         file_data[path], digests[path] = data, file_identity(path, data)
 
-    def variables(path: str) -> set:
+    def description(path: str):
         if path not in names:
-            names[path] = {v.name for v in read_description(Path(path)).modelVariables}
+            names[path] = read_description(Path(path))
         return names[path]
 
     for raw in _settings_list(spec):
@@ -211,10 +211,9 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
                 load(sc.irregularity.csv, "irregularity profile")
             for what, path, params in (("track", sc.track_fmu, sc.track_parameters),
                                        ("vehicle", sc.vehicle_fmu, sc.vehicle_parameters)):
-                known = variables(path)
-                for p in params:
-                    if p not in known:
-                        raise unknown_key(p, known, f"{what}.parameters (the variables of {Path(path).name})")
+                problems = parameter_problems(description(path), params, f"{what}.parameters")
+                if problems:
+                    raise ValueError("; ".join(problems))
             cid = case_id_of(sc, digests)
             case = SweepCase(cid, settings, sc)
         except Exception as exc:  # noqa: BLE001 - an invalid case is recorded, the sweep goes on
