@@ -145,7 +145,8 @@ def build_fmu(
     """Build ``dest`` (an .fmu path) from ``script`` with ``packages`` in its resources.
 
     ``config`` is written to ``resources/railtrack_build.json`` (build-time options such
-    as the number of load points); ``specs`` must be the table the slave registers for
+    as the number of load points, with the source hash and the modelDescription's GUID, which
+    the slave checks serialised states against); ``specs`` must be the table the slave registers for
     that config (used to add units). ``dependencies`` (output name -> the inputs it depends
     on directly; [] = none) is written into ModelStructure, see declare_output_dependencies.
     """
@@ -173,6 +174,7 @@ def build_fmu(
         with zipfile.ZipFile(raw) as zin:
             md = zin.read("modelDescription.xml")
             model_id = ET.fromstring(md).find("CoSimulation").get("modelIdentifier")
+            full["guid"] = ET.fromstring(md).get("guid")
             proxy = _compile_proxy(model_id, tmp, _derivative_map(md, specs)) if error_proxy else None
             with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in zin.infolist():
@@ -180,6 +182,8 @@ def build_fmu(
                     if "__pycache__" in name:
                         continue
                     data = zin.read(name)
+                    if name == f"resources/{CONFIG_FILE}":
+                        data = json.dumps(full, indent=1).encode("utf-8")
                     if name == "modelDescription.xml":
                         # input derivatives need the proxy (pythonfmu's binary has no such function)
                         data = _add_units(data, specs, interpolate=proxy is not None and bool(derivative_pairs(specs)))

@@ -12,21 +12,31 @@ Subclasses provide:
 - ``variable_specs(config) -> list[VarSpec]`` (staticmethod): the interface table;
 - ``on_initialize()``: validate parameters and build the model (raise ValueError);
 - ``on_step(t, h)``: advance from t to t + h and write outputs into ``self.values``;
-- ``model_state()`` / ``restore_model_state(obj)``: the full internal numpy state;
-  ``model_state`` returns an independent copy and ``restore_model_state`` must copy what it
-  is given (the same saved state may be restored several times by an iterating master).
+- ``model_state()`` / ``restore_model_state(obj)``: the full internal state as data only
+  (a dict of numpy arrays and bool/int/float/str/None, with the same keys, dtypes and shapes
+  for every state of an initialised instance); ``model_state`` returns an independent copy and
+  ``restore_model_state`` must copy what it is given (the same saved state may be restored
+  several times by an iterating master);
+- optionally ``model_layout(values)``: the layout (``state_format.layout``) a model state
+  must have for the parameter ``values``, when a serialised state is restored into an
+  instance that has no model state yet (default: that of the current model state).
+
+Serialised states (fmi2SerializeFMUstate) use the data-only container of
+``state_format.py``; pythonfmu reads them with a class method that has no instance to report
+to, so a malformed state becomes a rejected handle whose reason fmi2SetFMUstate reports as
+fmi2Error; fmi2SetFMUstate also checks the FMU GUID and the layout against the instance.
 """
 from __future__ import annotations
 
 import json
 import math
 import os
-import pickle
 from typing import Any
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
+from . import state_format
 from .variables import VarSpec, by_name, check_range
 
 CONFIG_FILE = "railtrack_build.json"
@@ -53,6 +63,26 @@ def read_build_config(resources: str | None) -> dict:
     return {}
 
 
+class SerializedState:
+    """A state read from bytes (or the reason it was rejected), checked against the instance
+    by fmi2SetFMUstate. ``data`` is the original bytes (serialising it again returns them)."""
+
+    __slots__ = ("data", "guid", "tree", "problem")
+
+    def __init__(self, data: bytes):
+        self.data = bytes(data)
+        self.guid = self.tree = self.problem = None
+        try:
+            self.guid, self.tree = state_format.decode(self.data)
+        except state_format.StateFormatError as exc:
+            self.problem = str(exc)
+        except Exception as exc:  # noqa: BLE001 - reading untrusted bytes must never raise to the host
+            self.problem = f"the serialised state cannot be read ({type(exc).__name__}: {exc})"
+
+
+_TYPE_KINDS = {"Real": ("number",), "Integer": ("number",), "Boolean": ("bool",), "String": ("str",)}
+
+
 class StepRejected(ValueError):
     """A doStep request or input that the model refuses (reported as fmi2Error)."""
 
@@ -76,6 +106,7 @@ class SafeSlave(Fmi2Slave):
         self.initialized = False
         self.time: float = 0.0
         self.start_time: float = 0.0
+        self.guid_of_fmu: str | None = self.config.get("guid")  # the modelDescription's GUID
         for s in self.specs:
             kw = dict(
                 causality=_CAUS[s.causality],
@@ -105,6 +136,11 @@ class SafeSlave(Fmi2Slave):
 
     def restore_model_state(self, state: Any) -> None:
         pass
+
+    def model_layout(self, values: dict) -> Any:
+        """Layout a model state must have for the parameter ``values`` (None: unknown)."""
+        state = self.model_state()
+        return None if state is None else state_format.layout(state)
 
     # ------------------------------------------------------------------ helpers
     def error(self, msg: str) -> None:
@@ -213,9 +249,14 @@ class SafeSlave(Fmi2Slave):
             "start_time": self.start_time,
             "initialized": self.initialized,
             "failure": self.failure,
+            "guid": self.guid_of_fmu,
         }
 
     def _set_fmu_state(self, state):
+        if isinstance(state, SerializedState):
+            self._guard("fmi2SetFMUstate", self._restore_serialized, state)
+            return
+
         def restore():
             self.values = dict(state["values"])
             self.time = state["time"]
@@ -226,10 +267,59 @@ class SafeSlave(Fmi2Slave):
 
         self._guard("fmi2SetFMUstate", restore)
 
+    def _restore_serialized(self, ser: SerializedState) -> None:
+        """Check a deserialised state against this instance, then restore it (all or nothing)."""
+        if ser.problem:
+            raise ValueError(f"rejected serialised state: {ser.problem}")
+        if ser.guid != self.guid_of_fmu:
+            raise ValueError(f"rejected serialised state: it was saved by the FMU with GUID {ser.guid}, "
+                             f"this FMU has GUID {self.guid_of_fmu}")
+        tree = ser.tree
+        top = {"values": {n: "?" for n in self.values}, "model": "?", "time": "number",
+               "start_time": "number", "initialized": "bool", "failure": "?"}
+        got = state_format.layout(tree)
+        if isinstance(got, dict) and isinstance(got.get("values"), dict):
+            top["values"] = {n: got["values"].get(n) for n in self.values}
+            top["model"] = got.get("model")
+            top["failure"] = got.get("failure")
+        problem = state_format.first_difference(top, got)
+        for name, value in self.values.items():
+            if problem:
+                break
+            spec = self.spec_by_name.get(name)
+            kinds = _TYPE_KINDS[spec.type] if spec else (state_format.layout(value),)
+            if got["values"][name] not in kinds:
+                problem = f"values.{name}: expected a {spec.type if spec else kinds[0]} value, got {tree['values'][name]!r}"
+        if not problem and got["failure"] not in ("str", "null"):
+            problem = f"failure: expected a message or null, got {tree['failure']!r}"
+        if not problem and not all(math.isfinite(tree[k]) for k in ("time", "start_time")):
+            problem = f"time = {tree['time']!r}, start_time = {tree['start_time']!r} must be finite"
+        if not problem and not (tree["model"] is None and not tree["initialized"]):
+            expected = self.model_layout(tree["values"])
+            if expected is None:
+                problem = ("this instance has no model state to check the saved one against: initialise it "
+                           "(with the same structural parameters) before restoring a serialised state")
+            else:
+                problem = state_format.first_difference(expected, got["model"], "model")
+        if problem:
+            raise ValueError(f"rejected serialised state: {problem}")
+        before = self._get_fmu_state()
+        try:
+            self.values = dict(tree["values"])
+            self.time, self.start_time = float(tree["time"]), float(tree["start_time"])
+            self.initialized, self.failure = tree["initialized"], tree["failure"]
+            self.restore_model_state(tree["model"])
+        except Exception:
+            self._set_fmu_state(before)
+            raise
+
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        if isinstance(state, SerializedState):
+            return state.data
+        tree = {k: v for k, v in state.items() if k != "guid"}
+        return state_format.encode(tree, state["guid"])
 
     @staticmethod
     def _fmu_state_from_bytes(state: bytes):
-        return pickle.loads(state)
+        return SerializedState(state)

@@ -25,6 +25,8 @@ class RailtrackTrack(SafeSlave):
         super().__init__(**kwargs)
         self.n_loads = n_loads(self.config)
         self.model: TrackModel | None = None
+        self._model_params = None  # parameter values the model was built from
+        self._param_names = tuple(s.name for s in self.specs if s.causality == "parameter")
         self.state = None
         self.env = None
         self._dirty = True
@@ -116,7 +118,8 @@ class RailtrackTrack(SafeSlave):
             ok, _ = self._guard("fmi2GetReal", self._update_load_outputs)
         return super().get_real(vrs)
 
-    def on_initialize(self):
+    def _build_model(self):
+        """Validate the parameters; build the model, zone, probe and static offsets from them."""
         self.check_parameters()
         p = self._parameters()
         p.validate()
@@ -137,6 +140,17 @@ class RailtrackTrack(SafeSlave):
         self.model = m
         self.zone = zone
         self.probe = int(np.argmin(np.abs(xs - v["probe_fraction"] * m.l)))
+        self.zone_probe = np.r_[zone, self.probe]
+        off = m.reference_offset()
+        self._offset = None if off is None else (off[0][:, self.zone_probe], off[1][self.zone_probe])
+        self._model_params = self._parameter_key()
+
+    def _parameter_key(self):
+        return tuple(map(self.values.__getitem__, self._param_names))
+
+    def on_initialize(self):
+        self._build_model()
+        m, v = self.model, self.values
         x, P, _, _ = self._loads(self.time)
         f = m.load_vector(x, P)
         if v["start_static"]:
@@ -145,9 +159,7 @@ class RailtrackTrack(SafeSlave):
             self.state = m.zero_state()
             self.state.a = m.acceleration(self.state.u, self.state.v, f)
         self.f = f
-        self.zone_probe = np.r_[zone, self.probe]
-        off = m.reference_offset()
-        self._offset = None if off is None else (off[0][:, self.zone_probe], off[1][self.zone_probe])
+        xs, zone = m.x_sleepers, self.zone
         # constant outputs: self-weight and beam-weight shares, quasi-static envelope of the loads
         v.update(m.gravity_outputs(x, P, zone))
         self.env = Envelope()
@@ -186,17 +198,36 @@ class RailtrackTrack(SafeSlave):
         self._publish(pvals)
 
     def model_state(self):
+        """Data only: the state vectors, envelope, last load vector and input set times."""
         if self.state is None:
             return None
-        return {"state": self.state.copy(), "env": self.env.copy(), "f": self.f.copy(),
+        s, e = self.state, self.env
+        return {"u": s.u.copy(), "v": s.v.copy(), "a": s.a.copy(), "f": self.f.copy(),
+                "env_max_disp": e.max_disp.copy(), "env_max_acc": e.max_acc.copy(), "env_max_ground": e.max_ground,
                 "t_x": self._t_x.copy(), "t_P": self._t_P.copy()}
+
+    def model_layout(self, values):
+        """Layout of the model state for the parameter ``values`` (a model built from them)."""
+        saved = self.values
+        try:
+            self.values = dict(values)
+            same = self.model is not None and self._parameter_key() == self._model_params
+            m = self.model if same else TrackModel(self._parameters())
+        finally:
+            self.values = saved
+        vec, four = ("<f8", (m.n,)), ("<f8", (4,))
+        loads = ("<f8", (self.n_loads,))
+        return {"u": vec, "v": vec, "a": vec, "f": vec, "env_max_disp": four, "env_max_acc": four,
+                "env_max_ground": "number", "t_x": loads, "t_P": loads}
 
     def restore_model_state(self, obj):
         if obj is None:
             self.state = self.env = None
         else:
-            self.state = obj["state"].copy()
-            self.env = obj["env"].copy()
+            if self.model is None or self._parameter_key() != self._model_params:
+                self._build_model()  # a serialised state of another instance (other parameters)
+            self.state = TrackState(obj["u"].copy(), obj["v"].copy(), obj["a"].copy())
+            self.env = Envelope(obj["env_max_disp"].copy(), obj["env_max_acc"].copy(), float(obj["env_max_ground"]))
             self.f = obj["f"].copy()
             self._t_x = np.array(obj["t_x"], dtype=float)
             self._t_P = np.array(obj["t_P"], dtype=float)

@@ -115,10 +115,12 @@ class VehicleSlave(SafeSlave):
         self._params: dict[str, Any] = {}
         self._model_key: tuple | None = None
         self._x: np.ndarray | None = None
-        self._force_set_time: dict[str, float] = {}  # FMU time at which each wheel force was set
         super().__init__(**kwargs)
         self._param_names = tuple(s.name for s in self.specs if s.causality == "parameter")
         self._force_names = tuple((s.derivative_of, s.name) for s in self.specs if s.derivative_of)
+        self._force_index = {name: j for j, (name, _) in enumerate(self._force_names)}
+        # FMU time at which each wheel force was set [s] (NaN: never; the force is then held)
+        self._force_set_time = np.full(len(self._force_names), np.nan)
 
     # ------------------------------------------------------------------ subclass API
     @staticmethod
@@ -166,7 +168,7 @@ class VehicleSlave(SafeSlave):
     def _set_value(self, name: str, value: Any) -> None:
         super()._set_value(name, value)
         if name.startswith("wheel[") and name.endswith("].force"):
-            self._force_set_time[name] = self.time
+            self._force_set_time[self._force_index[name]] = self.time
 
     def _forces(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Wheel forces at time t [N] and their rates [N/s]: P(t) = P_set + rate (t - t_set)."""
@@ -177,7 +179,8 @@ class VehicleSlave(SafeSlave):
             if not math.isfinite(value):
                 raise ValueError(f"{name} = {value!r} is not a finite number (accepted range (-inf, inf)) [N]")
             rates[j] = float(self.values[rate_name])
-            forces[j] = value + rates[j] * (t - self._force_set_time.get(name, t))
+            t_set = self._force_set_time[j]
+            forces[j] = value + rates[j] * (0.0 if math.isnan(t_set) else t - t_set)
         return forces, rates
 
     def on_step(self, t: float, h: float) -> None:
@@ -197,7 +200,12 @@ class VehicleSlave(SafeSlave):
         self._write_outputs(q, v, a, (t + h) - self.start_time)
 
     def model_state(self) -> Any:
-        return None if self._x is None else {"x": self._x.copy(), "force_set_time": dict(self._force_set_time)}
+        return None if self._x is None else {"x": self._x.copy(), "force_set_time": self._force_set_time.copy()}
+
+    def model_layout(self, values: Mapping[str, Any]) -> Any:
+        """x = [q, q'] (2 n_dof) and one set time per wheel force, for the model of ``values``."""
+        n_dof = self.make_model(values).n_dof
+        return {"x": ("<f8", (2 * n_dof,)), "force_set_time": ("<f8", (len(self._force_names),))}
 
     def restore_model_state(self, state: Any) -> None:
         if state is None:
@@ -205,7 +213,7 @@ class VehicleSlave(SafeSlave):
             return
         self._ensure_model()  # a state may come from another instance (deserialised)
         self._x = np.array(state["x"], dtype=float)
-        self._force_set_time = dict(state["force_set_time"])
+        self._force_set_time = np.array(state["force_set_time"], dtype=float)
 
     def get_real(self, vrs):
         """In initialisation mode the outputs (notably wheel[j].static_force) follow the parameters."""

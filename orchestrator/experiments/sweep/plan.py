@@ -132,7 +132,8 @@ def file_identity(path: str, data: bytes) -> str:
         cfg = fmu_config(Path(path))
         if cfg.get("source_hash"):
             md = read_description(Path(path))
-            record = {"build": cfg, "model": md.modelName, "identifier": md.coSimulation.modelIdentifier}
+            build = {k: v for k, v in cfg.items() if k != "guid"}  # a new GUID at each build
+            record = {"build": build, "model": md.modelName, "identifier": md.coSimulation.modelIdentifier}
             return "build:" + _digest(json.dumps(record, sort_keys=True).encode())
     return _digest(data)
 
