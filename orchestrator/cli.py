@@ -56,6 +56,9 @@ def _run(args) -> int:
     paths = result.write(Path(args.out), plots=sc.plots)
     s = result.summary
     print(f"status: {s['status']}{(' - ' + s['reason']) if s['reason'] else ''}")
+    if args.vehicle and "fmus" in s:
+        v = s["fmus"]["vehicle"]
+        print(f"vehicle FMU {v['path']}: GUID {v['guid']}, SHA-256 {v['sha256']}")
     if "peak_contact_force" in s:
         print(f"peak contact force {s['peak_contact_force'] / 1e3:.2f} kN, minimum {s['min_contact_force'] / 1e3:.2f} kN, "
               f"dynamic amplification {s['dynamic_amplification']:.3f}")

@@ -30,6 +30,9 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     p.add_argument("--fmu-dir", default="build", metavar="DIR",
                    help="folder with track.fmu and vehicle_aln668.fmu, built there if missing (default: %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    from orchestrator.dask_cli import add_security_options
+
+    add_security_options(p)
     p.set_defaults(func=_cmd_study)
     return p
 
@@ -44,9 +47,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         print(f"error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return 2
+    from orchestrator.dask_cli import security_from_args
+
     try:
+        security = security_from_args(args)
         res = run_study(Path(args.out), quick=args.quick, realizations=args.realizations, workers=args.workers,
-                        progress=not args.quiet, fmu_dir=Path(args.fmu_dir))
+                        progress=not args.quiet, fmu_dir=Path(args.fmu_dir), security=security)
     except (ValueError, OSError) as exc:
         print(f"error: the study could not run: {exc}", file=sys.stderr)
         return 2

@@ -48,7 +48,17 @@ plots = false
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "completed" and s["fmus"]["vehicle"]["path"].endswith("vehicle_sprung.fmu")
     assert len(s["static_forces"]) == 2  # the sprung vehicle's two wheels
-    assert "peak contact force" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "peak contact force" in text
+    # the run names the exact vehicle binary: GUID of its modelDescription, SHA-256 of the file
+    import hashlib
+
+    from fmpy import read_model_description
+
+    fmu = fmu_dir / "vehicle_sprung.fmu"
+    guid, digest = read_model_description(str(fmu)).guid, hashlib.sha256(fmu.read_bytes()).hexdigest()
+    assert s["fmus"]["vehicle"]["guid"] == guid and s["fmus"]["vehicle"]["sha256"] == digest
+    assert f"GUID {guid}, SHA-256 {digest}" in text
 
 
 def test_run_command_reports_bad_input_without_a_traceback(tmp_path, capsys):

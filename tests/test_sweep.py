@@ -315,3 +315,80 @@ def test_a_parameter_the_track_fmu_does_not_declare_is_rejected_before_anything_
     (case,) = plan_sweep(spec).cases
     assert case.scenario is None
     assert "unknown key 'K_gg' in track.parameters (the variables of track.fmu); did you mean 'K_g'" in case.error
+
+
+# --------------------------------------------------------------------------- security
+def test_embedded_cluster_listens_on_localhost_only_without_a_dashboard(executor):
+    import urllib.error
+    import urllib.request
+
+    info = executor.client.scheduler_info()
+    assert executor.address.startswith("tcp://127.0.0.1:")
+    assert info["workers"] and all(w.startswith("tcp://127.0.0.1:") for w in info["workers"])
+    http = executor.cluster.scheduler.http_server  # Dask's HTTP server (health, metrics) stays local too
+    assert http.address == "127.0.0.1"
+    with pytest.raises(urllib.error.HTTPError) as err:   # no dashboard page behind it
+        urllib.request.urlopen(f"http://127.0.0.1:{http.port}/status", timeout=10)
+    assert err.value.code == 404
+
+
+def _write_pems(sec, folder: Path) -> dict:
+    """The certificates of a Security.temporary() (PEM text) as files, as a user would have them."""
+    paths = {}
+    for option, pem in (("--tls-ca-file", sec.tls_ca_file), ("--tls-cert", sec.tls_client_cert),
+                        ("--tls-key", sec.tls_client_key)):
+        p = folder / (option.removeprefix("--tls-") + ".pem")
+        p.write_text(pem)
+        paths[option] = str(p)
+    return paths
+
+
+@pytest.mark.fmu
+def test_sweep_runs_on_a_tls_cluster_that_refuses_clients_without_certificates(fmu_dir, tmp_path, capsys):
+    """The CLI with --tls-* against a mutual-TLS cluster (self-signed temporary certificates)."""
+    import socket
+    import ssl
+
+    from distributed import Client
+    from distributed.security import Security
+
+    from orchestrator.experiments.parallel import DaskExecutor
+
+    sec = Security.temporary()
+    with DaskExecutor(workers=1, security=sec) as cluster:
+        address = cluster.address
+        assert address.startswith("tls://127.0.0.1:")
+        cfg = _write_sweep_toml(tmp_path / "sweep.toml", _base(fmu_dir), {"speed": [25.0]})
+        out = tmp_path / "out"
+        args = [a for kv in _write_pems(sec, tmp_path).items() for a in kv]
+        rc = sweep_main(["sweep", str(cfg), "--scheduler", address, *args, "--out", str(out), "--quiet", "--no-plots"])
+        text = capsys.readouterr()
+        assert rc == 0, text
+        assert "plain tcp" not in text.err
+        assert [r["status"] for r in read_summary(out)] == ["completed"]
+        # refused: a plain tcp client, a client of another CA, and a TLS client without a certificate
+        for bad in (None, Security.temporary()):
+            with pytest.raises((OSError, TypeError)):
+                Client(address.replace("tls://", "tcp://") if bad is None else address, security=bad, timeout=5)
+        host, port = address.removeprefix("tls://").rsplit(":", 1)
+        ctx = ssl.create_default_context(cadata=sec.tls_ca_file)
+        ctx.check_hostname = False
+        with pytest.raises((ssl.SSLError, ConnectionError)):
+            with socket.create_connection((host, int(port)), timeout=5) as raw, ctx.wrap_socket(raw) as conn:
+                conn.sendall(b"\0" * 8)
+                if conn.recv(1) == b"":
+                    raise ConnectionError("closed by the scheduler")
+        assert cluster.worker_threads() == 1   # the cluster itself is unaffected
+
+
+def test_plain_tcp_scheduler_gets_a_warning_and_tls_options_are_checked(tmp_path, capsys):
+    from orchestrator.experiments.parallel import plain_tcp_warning
+
+    assert "no encryption, no authentication" in plain_tcp_warning("tcp://10.0.0.5:8786")
+    assert plain_tcp_warning("tls://10.0.0.5:8786") is None and plain_tcp_warning(None) is None
+    cfg = _write_sweep_toml(tmp_path / "sweep.toml", _base(tmp_path), {"speed": [25.0]})
+    rc = sweep_main(["sweep", str(cfg), "--tls-ca-file", str(tmp_path / "missing.pem"), "--tls-cert",
+                     str(cfg), "--quiet"])
+    assert rc == 2 and "--tls-ca-file" in capsys.readouterr().err
+    rc = sweep_main(["sweep", str(cfg), "--tls-cert", str(cfg), "--quiet"])
+    assert rc == 2 and "go together" in capsys.readouterr().err

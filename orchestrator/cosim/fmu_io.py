@@ -7,6 +7,7 @@ array so a co-simulation step costs one fmi2GetReal/fmi2SetReal call per batch.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import shutil
 import zipfile
 import xml.etree.ElementTree as ET
@@ -117,6 +118,15 @@ def parameter_values(md, overrides: dict | None = None) -> dict:
            if v.causality == "parameter" and v.start is not None}
     out.update(overrides or {})
     return out
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex): which exact FMU binary a run used."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 def read_description(path: Path):

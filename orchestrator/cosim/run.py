@@ -18,7 +18,7 @@ import numpy as np
 from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus
 from orchestrator.cosim.coupling import make_scheme, shortest_wavelength
-from orchestrator.cosim.fmu_io import parameter_values, read_description
+from orchestrator.cosim.fmu_io import file_sha256, parameter_values, read_description
 from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
 from orchestrator.cosim.recording import Recorder
 from orchestrator.cosim.results import Result, versions
@@ -224,8 +224,9 @@ def _run(sc: Scenario, progress: bool) -> Result:
         "loss_of_contact_events": (monitor.events.tolist() if recorder is not None else []),
         "loss_of_contact_time": (monitor.time_lost.tolist() if recorder is not None else []),
         "coupling_stats": getattr(scheme, "stats", {}),
-        "fmus": {"track": {"path": sc.track_fmu, "guid": sysf.track.guid},
-                 "vehicle": {"path": sc.vehicle_fmu, "guid": sysf.vehicle.guid}},
+        "fmus": {"track": {"path": sc.track_fmu, "guid": sysf.track.guid, "sha256": file_sha256(sc.track_fmu)},
+                 "vehicle": {"path": sc.vehicle_fmu, "guid": sysf.vehicle.guid,
+                             "sha256": file_sha256(sc.vehicle_fmu)}},
         "versions": versions(), "envelopes": envelopes,
         "effective": effective_settings(sysf, sc, scheme.name, h, track_set, vehicle_set),
     }

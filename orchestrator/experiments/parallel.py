@@ -18,6 +18,13 @@ needs (FMU bytes) goes to the workers once with :meth:`DaskExecutor.share`.
                 ...
             # leaving the block (also by Ctrl-C) cancels what is still pending
 
+Security: the embedded cluster listens on 127.0.0.1 only, with no dashboard. ``security`` (a
+``distributed.security.Security``, e.g. from :func:`tls_security`) encrypts and authenticates
+the connections (``tls://``) of the client, and of the embedded cluster when there is one;
+without it Dask's own configuration applies (``distributed.comm.tls.*`` in a Dask config file
+or ``DASK_DISTRIBUTED__COMM__TLS__*`` environment variables). A plain ``tcp://`` scheduler
+accepts work from anyone who can reach it (docs/sweeps.md).
+
 At most ``window`` tasks are in flight (default 2 x the cluster's worker threads), so stopping
 the stream stops submitting at once and only in-flight tasks are cancelled.
 """
@@ -34,7 +41,33 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
-__all__ = ["Job", "Outcome", "DaskExecutor", "TaskStream", "default_workers"]
+__all__ = ["Job", "Outcome", "DaskExecutor", "TaskStream", "default_workers", "tls_security", "plain_tcp_warning"]
+
+#: the only interface the embedded cluster listens on
+LOCAL_HOST = "127.0.0.1"
+
+
+def tls_security(ca_file: str, cert: str, key: str | None = None):
+    """Dask Security for mutual TLS: the CA that signed the cluster's certificates, and this
+    client's certificate and key (key None: inside the cert file). Encryption is required.
+    FileNotFoundError naming the option of a missing file."""
+    from distributed.security import Security
+
+    for option, path in (("--tls-ca-file", ca_file), ("--tls-cert", cert), ("--tls-key", key)):
+        if path is not None and not os.path.isfile(path):
+            raise FileNotFoundError(f"{option} {path}: no such file")
+    return Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key,
+                    tls_scheduler_cert=cert, tls_scheduler_key=key, tls_worker_cert=cert, tls_worker_key=key,
+                    require_encryption=True)
+
+
+def plain_tcp_warning(scheduler: str | None) -> str | None:
+    """A one-line warning when ``scheduler`` is a plain (unencrypted, unauthenticated) address."""
+    if scheduler is None or scheduler.startswith("tls://"):
+        return None
+    return (f"warning: {scheduler} is plain tcp (no encryption, no authentication): anyone who can reach "
+            "the scheduler can run code on its workers; use it only on a network of trusted hosts, or a "
+            "tls:// scheduler with --tls-ca-file/--tls-cert/--tls-key (docs/sweeps.md)")
 
 
 def default_workers() -> int:
@@ -76,16 +109,19 @@ class DaskExecutor:
     workers: with ``scheduler``, wait until the cluster has at least this many workers.
     quiet: silence Dask's logging below ERROR and its warnings while starting.
     timeout: seconds to connect to the scheduler / wait for workers.
+    security: ``distributed.security.Security`` for the client (and the embedded cluster, which
+        then speaks tls://); None: Dask's configuration.
     """
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None, quiet: bool = True,
-                 timeout: float = 60.0):
+                 timeout: float = 60.0, security=None):
         if workers is not None and int(workers) < 1:
             raise ValueError(f"workers = {workers!r} must be >= 1")
         self.scheduler = scheduler
         self.workers = None if workers is None else int(workers)
         self.quiet = quiet
         self.timeout = float(timeout)
+        self.security = security
         self.cluster = None
         self.client = None
 
@@ -103,11 +139,12 @@ class DaskExecutor:
                 with _sigint_ignored_in_children():
                     self.cluster = LocalCluster(
                         n_workers=self.workers or default_workers(), threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR if self.quiet else logging.WARNING,
+                        host=LOCAL_HOST, dashboard_address=None, security=self.security,
+                        silence_logs=logging.ERROR if self.quiet else logging.WARNING,
                     )
-                self.client = Client(self.cluster, timeout=self.timeout)
+                self.client = Client(self.cluster, timeout=self.timeout, security=self.security)
             else:
-                self.client = Client(self.scheduler, timeout=self.timeout)
+                self.client = Client(self.scheduler, timeout=self.timeout, security=self.security)
                 if self.workers:
                     self.client.wait_for_workers(self.workers, timeout=self.timeout)
         return self

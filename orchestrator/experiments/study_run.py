@@ -45,7 +45,7 @@ def _task_key(t: dict) -> str:
     return run_label(t["case"], t["realization"], t.get("variant", "standard"))
 
 
-def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict], str]:
+def _execute(tasks: list[dict], workers: int, progress: bool, security=None) -> tuple[list[dict], str]:
     """Run the tasks in this process (workers == 1) or on a dask.distributed LocalCluster of
     ``workers`` single-threaded processes (orchestrator.experiments.parallel, the sweep machinery; Dask
     retries a task whose worker dies, then reports it). Returns (rows, stop_reason): on
@@ -68,7 +68,7 @@ def _execute(tasks: list[dict], workers: int, progress: bool) -> tuple[list[dict
         from orchestrator.experiments.parallel import DaskExecutor, Job
 
         by_key = {_task_key(t): t for t in tasks}
-        with DaskExecutor(workers=workers) as ex, ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
+        with DaskExecutor(workers=workers, security=security) as ex, ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
             for oc in stream:
                 done(oc.value if oc.ok else {**_error_row(by_key[oc.key]), "reason": oc.error})
         return rows, ""
@@ -86,7 +86,7 @@ def _error_row(task: dict) -> dict:
 
 def run_study(out_dir, quick: bool = False, realizations: int | None = None, workers: int | None = None,
               progress: bool = True, fmu_dir=None, cases: list[Case] | None = None,
-              settings: StudySettings | None = None) -> StudyResult:
+              settings: StudySettings | None = None, security=None) -> StudyResult:
     """Run the study and write its files into ``out_dir``.
 
     quick: R = 1, no baselines, no refined runs (see :func:`study_settings`); realizations:
@@ -94,7 +94,8 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     progress: tqdm bar over completed runs; fmu_dir: folder with track.fmu and
     vehicle_aln668.fmu (default ``build/``; built there if missing, then copied to
     ``out_dir/fmus``); cases, settings: override the seven cases / the settings (tests use a
-    reduced study). Failed runs are recorded, never raised.
+    reduced study); security: ``distributed.security.Security`` for the local worker cluster
+    (tls:// on 127.0.0.1; default: Dask's configuration). Failed runs are recorded, never raised.
     """
     from dataclasses import replace
 
@@ -119,7 +120,7 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
         shutil.rmtree(runs_dir)
     snap, guids = _snapshot_fmus(src, out)
     tasks = make_tasks(case_list, st, snap, out)
-    rows, stop_reason = _execute(tasks, min(n_workers, len(tasks)), progress)
+    rows, stop_reason = _execute(tasks, min(n_workers, len(tasks)), progress, security)
     if stop_reason:
         print(f"study: {stop_reason}; writing the partial results")
     done_keys = {_task_key(r) for r in rows}

@@ -111,12 +111,12 @@ def _row(case: SweepCase, status: str, reason: str, outputs: dict | None = None,
 
 
 def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = None, workers: int | None = None,
-              executor=None, progress: bool = True, strict: bool = False, force: bool = False,
+              security=None, executor=None, progress: bool = True, strict: bool = False, force: bool = False,
               plots: bool = True, on_result: Callable[[dict], None] | None = None) -> SweepResult:
     """Run every case of ``spec`` not yet completed in ``out_dir``; never raises for a case.
 
-    scheduler / workers: see :class:`~orchestrator.experiments.parallel.DaskExecutor` (default: a
-    LocalCluster with one worker process per core); executor: a started DaskExecutor to use
+    scheduler / workers / security: see :class:`~orchestrator.experiments.parallel.DaskExecutor`
+    (default: a LocalCluster with one worker process per core); executor: a started DaskExecutor to use
     instead (left open). strict: raise ValueError before running anything if a case is invalid
     (default: record it as failed and go on). force: rerun completed cases too. plots: the
     sweep file's [plots] at the end. on_result(row): called by the client after each case is
@@ -170,7 +170,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
     if todo:
         bar = _bar(len(todo), len(skipped), progress)
         try:
-            ctx = nullcontext(executor) if executor is not None else DaskExecutor(scheduler, workers)
+            ctx = nullcontext(executor) if executor is not None else DaskExecutor(scheduler, workers, security=security)
             with ctx as ex:
                 shared: dict[str, Any] = {}
                 jobs = []
