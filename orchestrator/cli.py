@@ -69,6 +69,9 @@ def _run(args) -> int:
         out = folder.commit()
     s = result.summary
     print(f"status: {s['status']}{(' - ' + s['reason']) if s['reason'] else ''}")
+    if args.vehicle and "fmus" in s:
+        v = s["fmus"]["vehicle"]
+        print(f"vehicle FMU {v['path']}: GUID {v['guid']}, SHA-256 {v['sha256']}")
     for w in s["warnings"]:
         print(f"warning: {w}")
     if "peak_contact_force" in s:
@@ -214,6 +217,7 @@ def _add_study(subparsers) -> None:
     p.add_argument("--fmu-dir", default="build", metavar="DIR",
                    help="folder with track.fmu and vehicle_aln668.fmu, built there if missing (default: %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_security_options(p)
     p.set_defaults(func=_cmd_study)
 
 
@@ -222,8 +226,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from orchestrator.experiments.study_run import run_study
 
     try:
+        security = _security_from_args(args)
         res = run_study(Path(args.out), quick=args.quick, realizations=args.realizations, workers=args.workers,
-                        progress=not args.quiet, fmu_dir=Path(args.fmu_dir))
+                        progress=not args.quiet, fmu_dir=Path(args.fmu_dir), security=security)
     except (ValueError, OSError) as exc:
         print(f"error: the study could not run: {exc}", file=sys.stderr)
         return 2
@@ -281,7 +286,8 @@ def _add_sweep(subparsers) -> None:
                               description="Run every case of a sweep file (docs/sweeps.md) on a Dask cluster; "
                                           "a rerun skips completed cases.")
     p.add_argument("file", help="sweep TOML file (see examples/sweep_*.toml)")
-    p.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler, tls://host:port with the --tls-* "
+                                       "options (default: a local cluster on 127.0.0.1)")
     p.add_argument("--workers", type=_positive_int, help="local worker processes (default: one per core); with "
                                                 "--scheduler: wait for this many workers")
     p.add_argument("--out", help="output folder (default results/sweep/<name>, the sweep file's name or file name)")
@@ -290,6 +296,7 @@ def _add_sweep(subparsers) -> None:
     p.add_argument("--dry-run", action="store_true", help="list and check the cases, run nothing")
     p.add_argument("--no-plots", action="store_true", help="skip the [plots] of the sweep file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_security_options(p)
     p.set_defaults(func=_sweep)
 
 
@@ -297,7 +304,17 @@ def _sweep(args) -> int:
     from orchestrator.cosim.build_all import build_all, stale_fmus
     from orchestrator.experiments.sweep import load_sweep, plan_sweep, referenced_fmus, run_sweep
 
+    from orchestrator.experiments.parallel import plain_tcp_warning
+
     spec = load_sweep(Path(args.file))
+    try:
+        security = _security_from_args(args)
+    except (ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    warning = None if security is not None else plain_tcp_warning(args.scheduler)
+    if warning and not args.dry_run:
+        print(warning, file=sys.stderr)
     build = Path("build").resolve()
     if any(p.parent == build for p in referenced_fmus(spec)) and stale_fmus(build):
         print("building the FMUs into build/ (missing or older than the installed sources) ...")
@@ -311,7 +328,8 @@ def _sweep(args) -> int:
                   + f"  {state}")
         print(f"{len(plan.cases)} cases, {len(plan.invalid)} invalid; results would go to {out}/")
         return 1 if plan.invalid else 0
-    res = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
+    res = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, security=security,
+                    progress=not args.quiet,
                     strict=args.strict, force=args.force, plots=not args.no_plots)
     n = len(res.rows) + len(res.pending)
     done = sum(is_completed(r["status"]) for r in res.rows)
@@ -325,6 +343,31 @@ def _sweep(args) -> int:
         print("interrupted: completed cases are kept; rerun the same command to resume", file=sys.stderr)
         return 130
     return 0 if res.complete else 1
+
+
+# ------------------------------------------------------------------ securing Dask (sweep, study)
+# --tls-ca-file/--tls-cert/--tls-key build a mutual-TLS Security; without them Dask's own
+# configuration applies (distributed.comm.tls.* in a Dask config file, or the
+# DASK_DISTRIBUTED__COMM__TLS__* environment variables); docs/sweeps.md shows a secured cluster.
+def _add_security_options(p: argparse.ArgumentParser) -> None:
+    """Add the TLS options to a subcommand's parser."""
+    g = p.add_argument_group("securing the Dask connections (mutual TLS; see docs/sweeps.md)")
+    g.add_argument("--tls-ca-file", metavar="PEM", help="CA certificate that signed the cluster's certificates")
+    g.add_argument("--tls-cert", metavar="PEM", help="this client's certificate (also used by an embedded cluster)")
+    g.add_argument("--tls-key", metavar="PEM", help="its private key (default: inside --tls-cert)")
+
+
+def _security_from_args(args: argparse.Namespace):
+    """The Security of the options (None when none is given). ValueError naming a missing
+    option; FileNotFoundError naming a missing file."""
+    from orchestrator.experiments.parallel import tls_security
+
+    ca, cert, key = args.tls_ca_file, args.tls_cert, args.tls_key
+    if ca is None and cert is None and key is None:
+        return None
+    if ca is None or cert is None:
+        raise ValueError("--tls-ca-file and --tls-cert go together (and --tls-key unless the key is in the cert file)")
+    return tls_security(ca, cert, key)
 
 
 # ------------------------------------------------------------------ the parser

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import hashlib
 import shutil
 import zipfile
 import xml.etree.ElementTree as ET
@@ -164,6 +165,15 @@ def check_parameter_values(path: Path, values: dict, where: str) -> None:
     problems = parameter_problems(read_description(Path(path)), values, where)
     if problems:
         raise ValueError("; ".join(problems))
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex): which exact FMU binary a run used."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 def read_description(path: Path):
