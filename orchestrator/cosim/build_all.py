@@ -20,13 +20,13 @@ def build_all(out: Path, n_loads: int = 4) -> list[Path]:
 
 
 def _expected_hash(package: str) -> str:
-    """Source hash an FMU bundling ``package`` (and fmu_common) built from this checkout has."""
-    import importlib
+    """Source hash an FMU bundling ``package`` (and fmu_common) built from this checkout has:
+    the files beside this orchestrator package (not the imported modules: in a process that
+    has loaded an FMU, those may be the FMU's bundled copies)."""
+    from fmu_common.build import source_hash
 
-    import fmu_common
-    from fmu_common.build import package_dir, source_hash
-
-    return source_hash([package_dir(fmu_common), package_dir(importlib.import_module(package))])
+    root = Path(__file__).resolve().parents[2]
+    return source_hash([root / "fmu_common", root / package])
 
 
 def stale_fmus(out: Path) -> list[Path]:
