@@ -308,5 +308,6 @@ def test_cli_exits_0_when_claims_fail_and_prints_the_report_path(monkeypatch, ca
     text = capsys.readouterr().out
     assert "(b)   FAIL" in text and "report:" in text and str(tmp_path / "report.md") in text
     assert calls["quick"] is True and calls["progress"] is False
-    a = _parser().parse_args(["study", "--realizations", "0"])
-    assert a.func(a) == 2
+    with pytest.raises(SystemExit) as exc:  # refused by the parser, exit code 2
+        _parser().parse_args(["study", "--realizations", "0"])
+    assert exc.value.code == 2

@@ -314,7 +314,7 @@ def test_a_parameter_the_track_fmu_does_not_declare_is_rejected_before_anything_
     spec = sweep_from_dict({"base": _base(fmu_dir), "axes": {"track.parameters.K_gg": [1e8]}})
     (case,) = plan_sweep(spec).cases
     assert case.scenario is None
-    assert "unknown key 'K_gg' in track.parameters (the variables of track.fmu); did you mean 'K_g'" in case.error
+    assert "track.parameters.K_gg: RailtrackTrack has no variable 'K_gg'; did you mean 'K_g'?" in case.error
 
 
 # --------------------------------------------------------------------------- security

@@ -8,6 +8,7 @@ from typing import Any
 
 from orchestrator.experiments.sweep.spec import OUTPUT_UNITS
 from orchestrator.cosim.scenario import unknown_key
+from orchestrator.cosim.results import is_completed
 
 
 # --------------------------------------------------------------------------- results and plots
@@ -61,7 +62,7 @@ def plot_sweep(out_dir: Path | str, outputs, x_axis=None, group_by=None) -> list
         xs = [c for c in columns if c != "realization" and c not in groups]
     else:
         xs = [x_axis] if isinstance(x_axis, str) else list(x_axis)
-    rows = [r for r in read_summary(out_dir) if r.get("status") == "completed"]
+    rows = [r for r in read_summary(out_dir) if is_completed(r.get("status"))]
     if not rows:
         return []
     known = set(rows[0])

@@ -20,6 +20,7 @@ from orchestrator.experiments.run_task import scenario_dict
 from orchestrator.experiments.sweep.task import run_case_task
 from orchestrator.cosim.results import jsonable
 from orchestrator.cosim.scenario import as_dict
+from orchestrator.cosim.results import is_completed
 
 
 # --------------------------------------------------------------------------- the sweep (client)
@@ -44,7 +45,7 @@ class SweepResult:
     @property
     def complete(self) -> bool:
         """Every case has completed (now or before)."""
-        return not self.pending and all(r["status"] == "completed" for r in self.rows)
+        return not self.pending and all(is_completed(r["status"]) for r in self.rows)
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -148,7 +149,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
         rec = None if force else _read_record(out_dir, c.case_id)
         if rec is not None and isinstance(rec.get("row"), dict):
             rows[c.case_id] = rec["row"]
-            if rec["row"].get("status") == "completed":
+            if is_completed(rec["row"].get("status")):
                 skipped.append(c.case_id)
     for c in plan.invalid:
         row = _row(c, "failed", c.error)
@@ -195,12 +196,12 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                         _write_case(out_dir, case, row, files, extra)
                         rows[case.case_id] = row
                         ran.append(case.case_id)
-                        if row["status"] != "completed":
+                        if not is_completed(row["status"]):
                             failed.append(case.case_id)
                         with open(summary_path, "a", encoding="utf-8") as fh:   # the client is the only writer
                             fh.write(_csv_text(columns, [row], header=False))
                             fh.flush()
-                        n_bad += row["status"] != "completed"
+                        n_bad += not is_completed(row["status"])
                         _bar_update(bar, len(ran) - n_bad, n_bad, len(todo) - len(ran))
                         if on_result is not None:
                             on_result(row)
@@ -211,7 +212,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                 bar.close()
     write_summary()
     plot_paths: list[Path] = []
-    if plots and spec.plots.enabled and any(r["status"] == "completed" for r in rows.values()):
+    if plots and spec.plots.enabled and any(is_completed(r["status"]) for r in rows.values()):
         plot_paths = plot_sweep(out_dir, spec.plots.outputs, spec.plots.x_axes, spec.plots.group_by or None)
     ordered = tuple(rows[c.case_id] for c in plan.cases if c.case_id in rows)
     pending = tuple(c.case_id for c in plan.cases if c.case_id not in rows)

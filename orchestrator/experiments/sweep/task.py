@@ -9,6 +9,7 @@ import traceback
 from pathlib import Path
 
 from orchestrator.experiments.sweep.spec import _LAYERS, _NAN, OUTPUTS
+from orchestrator.cosim.results import is_completed
 
 
 # --------------------------------------------------------------------------- one case (on a worker)
@@ -72,7 +73,7 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
                 written = oc.result.write(tmp / "result", plots=bool(kw.get("plots", False)))
                 out["files"] = {p.name: p.read_bytes() for p in written}
                 out.update(outputs=_outputs(s), simulated_time=oc.simulated_time)
-                if s["status"] != "completed":
+                if not is_completed(s["status"]):
                     out["files"]["error.txt"] = f"{s['status']}: {s['reason']}\n".encode()
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - staging or writing failed; the sweep goes on
         out.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
