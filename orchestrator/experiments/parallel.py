@@ -4,22 +4,26 @@ By default :class:`DaskExecutor` starts an embedded ``LocalCluster`` with one si
 worker *process* per core (``processes=True, threads_per_worker=1``: the FMUs hold the GIL and
 keep per-process state, so threads would not help); with ``scheduler="tcp://host:8786"`` the
 same code runs on an existing Dask cluster. Tasks are plain top-level functions (picklable by
-reference: the workers need this package installed, nothing else shared). Data every task
-needs (FMU bytes) goes to the workers once with :meth:`DaskExecutor.share`.
+reference: the workers need this package installed, nothing else shared). A task carries its
+data in its arguments (FMU bytes too): the scheduler keeps them until the task has finished, so
+a worker that started after another died can run any task.
 
 ::
 
     from orchestrator.experiments.parallel import DaskExecutor, Job
 
+    fmu = Path("build/track.fmu").read_bytes()
     with DaskExecutor(workers=2) as ex:
-        fmu = ex.share(Path("build/track.fmu").read_bytes())
         with ex.stream(task_fn, [Job("a", (1, fmu)), Job("b", (2, fmu))]) as stream:
-            for out in stream:          # Outcome(key, value, error, traceback), as completed
+            for out in stream:          # Outcome(key, value, error, traceback, worker_deaths), as completed
                 ...
             # leaving the block (also by Ctrl-C) cancels what is still pending
 
-At most ``window`` tasks are in flight (default 2 x the cluster's worker threads), so stopping
-the stream stops submitting at once and only in-flight tasks are cancelled.
+At most ``window`` tasks are in flight (default: the cluster's worker threads, one task per
+thread), so stopping the stream stops submitting at once, only in-flight tasks are cancelled,
+and a worker that dies takes only the task it was running with it. Such a task is run again on
+another worker (the nanny restarts the process) until ``allowed_failures + 1`` workers have died
+running it; its Outcome then has ``worker_deaths`` set and a one-line ``error`` saying so.
 """
 from __future__ import annotations
 
@@ -34,7 +38,10 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
-__all__ = ["Job", "Outcome", "DaskExecutor", "TaskStream", "default_workers"]
+__all__ = ["ALLOWED_FAILURES", "Job", "Outcome", "DaskExecutor", "TaskStream", "default_workers"]
+
+#: worker deaths a task may cause and still be run again on the embedded cluster (Dask's default)
+ALLOWED_FAILURES = 3
 
 
 def default_workers() -> int:
@@ -56,12 +63,14 @@ class Job:
 
 @dataclass(frozen=True)
 class Outcome:
-    """A finished task: ``value`` if it returned, else ``error`` (one line) and ``traceback``."""
+    """A finished task: ``value`` if it returned, else ``error`` (one line) and ``traceback``;
+    ``worker_deaths``: how many worker processes died running it (set only when Dask gave up)."""
 
     key: str
     value: Any = None
     error: str | None = None
     traceback: str = ""
+    worker_deaths: int = 0
 
     @property
     def ok(self) -> bool:
@@ -76,12 +85,18 @@ class DaskExecutor:
     workers: with ``scheduler``, wait until the cluster has at least this many workers.
     quiet: silence Dask's logging below ERROR and its warnings while starting.
     timeout: seconds to connect to the scheduler / wait for workers.
+    allowed_failures: worker deaths a task may cause and still be run again (Dask's
+        ``distributed.scheduler.allowed-failures``), for the embedded cluster; an existing
+        scheduler keeps its own setting (Dask's default is also 3).
     """
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None, quiet: bool = True,
-                 timeout: float = 60.0):
+                 timeout: float = 60.0, allowed_failures: int = ALLOWED_FAILURES):
         if workers is not None and int(workers) < 1:
             raise ValueError(f"workers = {workers!r} must be >= 1")
+        if int(allowed_failures) < 0:
+            raise ValueError(f"allowed_failures = {allowed_failures!r} must be >= 0")
+        self.allowed_failures = int(allowed_failures)
         self.scheduler = scheduler
         self.workers = None if workers is None else int(workers)
         self.quiet = quiet
@@ -104,6 +119,7 @@ class DaskExecutor:
                     self.cluster = LocalCluster(
                         n_workers=self.workers or default_workers(), threads_per_worker=1, processes=True,
                         dashboard_address=None, silence_logs=logging.ERROR if self.quiet else logging.WARNING,
+                        scheduler_kwargs={"allowed_failures": self.allowed_failures},
                     )
                 self.client = Client(self.cluster, timeout=self.timeout)
             else:
@@ -140,10 +156,13 @@ class DaskExecutor:
         """Worker threads in the cluster now (= worker processes for the embedded cluster)."""
         return int(sum(self._client().nthreads().values()))
 
-    def share(self, data: Any):
-        """Send ``data`` (e.g. FMU bytes) to every worker once; pass the returned future as a task
-        argument (at top level or inside a list/dict) and the task receives the data itself."""
-        return self._client().scatter(data, broadcast=True, hash=False)
+    def on_every_worker(self, fn: Callable) -> dict:
+        """``fn()`` on every worker now (worker address -> return value); best effort: a worker
+        that fails or dies meanwhile is left out."""
+        try:
+            return self._client().run(fn, on_error="ignore")
+        except Exception:  # noqa: BLE001 - e.g. no worker at the moment
+            return {}
 
     def stream(self, fn: Callable, jobs: Iterable[Job], window: int | None = None) -> "TaskStream":
         """Run ``fn`` on every job, at most ``window`` in flight; iterate for outcomes as they finish."""
@@ -158,8 +177,8 @@ class DaskExecutor:
 class TaskStream:
     """Outcomes of ``fn`` over ``jobs`` in completion order, with bounded submission.
 
-    A task that raises gives an Outcome with ``error`` and ``traceback`` (also for a worker that
-    died, ``KilledWorker``) and the stream goes on. :meth:`cancel` (also called on leaving a
+    A task that raises gives an Outcome with ``error`` and ``traceback`` and the stream goes on;
+    so does a task that killed ``allowed_failures + 1`` workers (``worker_deaths``). :meth:`cancel` (also called on leaving a
     ``with`` block) stops submitting and cancels the tasks in flight.
     """
 
@@ -197,7 +216,7 @@ class TaskStream:
     def _limit(self) -> int:
         if self._window is not None:
             return max(1, int(self._window))
-        return max(2, 2 * int(sum(self._client.nthreads().values())))
+        return max(1, int(sum(self._client.nthreads().values())))
 
     def _fill(self) -> None:
         if self._stopped:
@@ -243,6 +262,8 @@ def _sigint_ignored_in_children():
 
 
 def _outcome(fut, key: str) -> Outcome:
+    from distributed import KilledWorker
+
     if fut.status == "finished":
         try:
             return Outcome(key, value=fut.result())
@@ -253,4 +274,16 @@ def _outcome(fut, key: str) -> Outcome:
         trace = "".join(tb_module.format_tb(fut.traceback())) if fut.traceback() is not None else ""
     except Exception as err:  # noqa: BLE001 - cancelled futures raise here
         exc, trace = err, ""
+    if isinstance(exc, KilledWorker):
+        deaths = int(exc.allowed_failures) + 1
+        return Outcome(key, error=worker_died_message(deaths, "task", exc.last_worker.address),
+                       traceback=str(exc), worker_deaths=deaths)
     return Outcome(key, error=f"{type(exc).__name__}: {exc}", traceback=trace)
+
+
+def worker_died_message(deaths: int, what: str = "task", last_worker: str = "") -> str:
+    """One line for a ``what`` (task, case, run) that ``deaths`` worker processes died running."""
+    where = f"; the last one was {last_worker}" if last_worker else ""
+    return (f"worker died {deaths} times while running this {what} (run again on a fresh worker "
+            f"{deaths - 1} times{where}): the process was killed or crashed, e.g. out of memory "
+            f"or a crash inside an FMU")

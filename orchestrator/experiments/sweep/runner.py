@@ -17,7 +17,7 @@ from orchestrator.experiments.sweep.plan import SweepCase, plan_sweep
 from orchestrator.experiments.sweep.plots import plot_sweep
 from orchestrator.experiments.sweep.spec import _NAN, _STATUS_COLUMNS, _TIME_COLUMNS, OUTPUTS, SweepSpec
 from orchestrator.experiments.run_task import scenario_dict
-from orchestrator.experiments.sweep.task import run_case_task
+from orchestrator.experiments.sweep.task import remove_stale_stages, run_case_task
 from orchestrator.cosim.results import jsonable
 from orchestrator.cosim.scenario import as_dict
 
@@ -126,7 +126,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
     """
     from contextlib import nullcontext
 
-    from orchestrator.experiments.parallel import DaskExecutor, Job
+    from orchestrator.experiments.parallel import DaskExecutor, Job, worker_died_message
 
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
@@ -173,14 +173,13 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
         try:
             ctx = nullcontext(executor) if executor is not None else DaskExecutor(scheduler, workers)
             with ctx as ex:
-                shared: dict[str, Any] = {}
-                jobs = []
-                for c in todo:
-                    for path in c.files().values():
-                        if path not in shared:
-                            shared[path] = ex.share(plan.file_data[path])
-                    task = {"case_id": c.case_id, "scenario": scenario_dict(c.scenario), "settings": c.settings}
-                    jobs.append(Job(c.case_id, (task, {role: shared[p] for role, p in c.files().items()})))
+                # the file bytes travel inside every task (not scattered once): the scheduler keeps
+                # a task's arguments until it has finished, so a worker that replaces a dead one
+                # can run any case
+                jobs = (Job(c.case_id, ({"case_id": c.case_id, "scenario": scenario_dict(c.scenario),
+                                         "settings": c.settings},
+                                        {role: plan.file_data[p] for role, p in c.files().items()}))
+                        for c in todo)
                 with ex.stream(run_case_task, jobs) as stream:
                     for oc in stream:
                         case = by_id[oc.key]
@@ -190,8 +189,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                                        v["simulated_time"])
                             files, extra = v["files"], {"worker": v["worker"]}
                         else:   # the task itself died (worker lost, result not deserialisable, ...)
-                            row = _row(case, "failed", oc.error)
-                            files, extra = {"error.txt": f"{oc.error}\n\n{oc.traceback}".encode()}, {}
+                            reason = (worker_died_message(oc.worker_deaths, "case")
+                                      if oc.worker_deaths else oc.error)
+                            row = _row(case, "failed", reason)
+                            files, extra = {"error.txt": f"{reason}\n\n{oc.traceback}".encode()}, {}
                         _write_case(out_dir, case, row, files, extra)
                         rows[case.case_id] = row
                         ran.append(case.case_id)
@@ -204,6 +205,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                         _bar_update(bar, len(ran) - n_bad, n_bad, len(todo) - len(ran))
                         if on_result is not None:
                             on_result(row)
+                # what a worker killed while running a case left behind (the next case removes it too)
+                ex.on_every_worker(remove_stale_stages)
         except KeyboardInterrupt:
             interrupted = True
         finally:

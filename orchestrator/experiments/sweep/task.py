@@ -2,16 +2,65 @@
 from __future__ import annotations
 
 import os
+import shutil
 import socket
 import tempfile
 import time
 import traceback
+from contextlib import contextmanager
 from pathlib import Path
 
 from orchestrator.experiments.sweep.spec import _LAYERS, _NAN, OUTPUTS
 
 
 # --------------------------------------------------------------------------- one case (on a worker)
+
+STAGE_PREFIX = "railtrack-case-"
+
+
+def _host_prefix() -> str:
+    """Name start of this host's staging folders (``railtrack-case-<host>-<pid>-<random>``)."""
+    return f"{STAGE_PREFIX}{socket.gethostname()}-"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:   # another user's process
+        return True
+    return True
+
+
+def remove_stale_stages(root: Path | str | None = None) -> list[Path]:
+    """Remove the staging folders (under ``root``, default the temporary folder) that case tasks
+    of this host left when their process was killed (``kill -9``, out of memory, a crash in an
+    FMU): those whose process id no longer runs. Returns the folders removed."""
+    root = Path(root if root is not None else tempfile.gettempdir())
+    start = _host_prefix()
+    removed = []
+    for d in root.glob(f"{STAGE_PREFIX}*"):
+        pid = d.name[len(start):].split("-", 1)[0] if d.name.startswith(start) else ""
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            shutil.rmtree(d, ignore_errors=True)
+            removed.append(d)
+    return removed
+
+
+@contextmanager
+def _staging_folder():
+    """A temporary folder for one case, removed on every way out; while it is open, every
+    temporary file of this process (fmpy's extracted FMUs too) goes inside it, so a killed
+    process leaves one folder that the next task on the host removes."""
+    remove_stale_stages()
+    previous = tempfile.tempdir
+    with tempfile.TemporaryDirectory(prefix=f"{_host_prefix()}{os.getpid()}-") as tmp:
+        tempfile.tempdir = tmp
+        try:
+            yield Path(tmp)
+        finally:
+            tempfile.tempdir = previous
 
 
 def _outputs(summary: dict) -> dict:
@@ -33,7 +82,7 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
 
     task: ``case_id``, ``scenario`` (Scenario fields; file paths are the client's, kept as
     labels), ``settings``. files: role ('track.fmu', 'vehicle.fmu', 'profile.csv') -> bytes,
-    written into a temporary folder the run uses and deletes. Returns ``case_id``, ``status``
+    written into a temporary folder the run uses and deletes (:func:`_staging_folder`). Returns ``case_id``, ``status``
     ('completed', 'failed', 'interrupted'), ``reason``, ``outputs`` (:data:`OUTPUT_UNITS`, NaN
     unless computed), ``wall_time`` [s] (the whole task), ``simulated_time`` [s], ``worker``
     and ``files`` (name -> bytes: summary.json, series.csv, plots, error.txt on failure).
@@ -45,8 +94,7 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
            "wall_time": _NAN, "simulated_time": _NAN, "worker": f"{socket.gethostname()}:{os.getpid()}",
            "files": {}}
     try:
-        with tempfile.TemporaryDirectory(prefix="railtrack-case-") as tmp:
-            tmp = Path(tmp)
+        with _staging_folder() as tmp:
             for role, data in files.items():
                 (tmp / role).write_bytes(data)
             kw = dict(task["scenario"])
