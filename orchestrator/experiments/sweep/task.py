@@ -18,11 +18,6 @@ from orchestrator.experiments.sweep.spec import _LAYERS, _NAN, OUTPUTS
 STAGE_PREFIX = "railtrack-case-"
 
 
-def _host_prefix() -> str:
-    """Name start of this host's staging folders (``railtrack-case-<host>-<pid>-<random>``)."""
-    return f"{STAGE_PREFIX}{socket.gethostname()}-"
-
-
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -33,16 +28,24 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _stage_owner(name: str) -> tuple[int, str] | None:
+    """(process id, host) of a staging folder name ``railtrack-case-<pid>-<host>-<random>``
+    (the random part has no '-'; a '@' in the path would break pythonfmu's resource URI)."""
+    pid, sep, rest = name[len(STAGE_PREFIX):].partition("-")
+    host = rest.rpartition("-")[0]
+    return (int(pid), host) if name.startswith(STAGE_PREFIX) and sep and pid.isdigit() and host else None
+
+
 def remove_stale_stages(root: Path | str | None = None) -> list[Path]:
     """Remove the staging folders (under ``root``, default the temporary folder) that case tasks
     of this host left when their process was killed (``kill -9``, out of memory, a crash in an
     FMU): those whose process id no longer runs. Returns the folders removed."""
     root = Path(root if root is not None else tempfile.gettempdir())
-    start = _host_prefix()
+    host = socket.gethostname()
     removed = []
-    for d in root.glob(f"{STAGE_PREFIX}*"):
-        pid = d.name[len(start):].split("-", 1)[0] if d.name.startswith(start) else ""
-        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+    for d in sorted(root.glob(f"{STAGE_PREFIX}*")):
+        owner = _stage_owner(d.name)
+        if owner is not None and owner[1] == host and owner[0] != os.getpid() and not _alive(owner[0]):
             shutil.rmtree(d, ignore_errors=True)
             removed.append(d)
     return removed
@@ -55,7 +58,7 @@ def _staging_folder():
     process leaves one folder that the next task on the host removes."""
     remove_stale_stages()
     previous = tempfile.tempdir
-    with tempfile.TemporaryDirectory(prefix=f"{_host_prefix()}{os.getpid()}-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"{STAGE_PREFIX}{os.getpid()}-{socket.gethostname()}-") as tmp:
         tempfile.tempdir = tmp
         try:
             yield Path(tmp)
