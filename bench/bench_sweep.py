@@ -7,8 +7,13 @@ starts, so the ratio is the throughput of the sweep itself; cluster start-up is 
 separately. The 1-minute load average before each timing is printed too: other work on the
 machine lowers the ratio (target >= 1.7 on 2 idle cores).
 
-Usage: python bench/bench_sweep.py [--end-time 0.4] [--repeat 1]
-Prints both wall times, the ratio and a final JSON line.
+Also the cost of carrying the FMU bytes inside every task (how the sweep sends them, so that a
+worker replacing a dead one can run any case): the time per empty task on 2 workers with the
+track and ALn 668 FMU bytes as an argument, with the same bytes scattered to the workers once,
+and without data (--overhead-tasks empty tasks each, best of 2).
+
+Usage: python bench/bench_sweep.py [--end-time 0.4] [--repeat 1] [--overhead-tasks 200]
+Prints both wall times, the ratio, the per-task times and a final JSON line.
 """
 from __future__ import annotations
 
@@ -41,6 +46,28 @@ def spec_for(fmus: Path, end_time: float):
     }, source="bench_sweep")
 
 
+def _payload_size(task: dict, files: dict) -> int:
+    return sum(len(v) for v in files.values())
+
+
+def task_overhead(fmus: Path, n: int) -> dict:
+    """Milliseconds per empty task on 2 workers: FMU bytes inside the task / scattered / none."""
+    from orchestrator.experiments.parallel import Job
+
+    files = {"track.fmu": (fmus / "track.fmu").read_bytes(), "vehicle.fmu": (fmus / "vehicle_aln668.fmu").read_bytes()}
+    best: dict[str, float] = {}
+    with DaskExecutor(workers=2) as ex:
+        scattered = {r: ex.client.scatter(b, broadcast=True, hash=False) for r, b in files.items()}
+        for label, arg in [("warm-up", files)] + [("inside", files), ("scattered", scattered), ("none", {})] * 2:
+            t0 = time.perf_counter()
+            with ex.stream(_payload_size, [Job(str(i), ({}, arg)) for i in range(n)]) as stream:
+                assert all(o.ok for o in stream)
+            ms = 1e3 * (time.perf_counter() - t0) / n
+            best[label] = min(best.get(label, ms), ms)
+    best.pop("warm-up")
+    return {"bytes": sum(map(len, files.values())), **{k: round(v, 2) for k, v in best.items()}}
+
+
 def timed_sweep(spec, workers: int) -> dict:
     t0 = time.perf_counter()
     with DaskExecutor(workers=workers) as ex:
@@ -61,8 +88,10 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--end-time", type=float, default=0.4, help="simulated time per case [s]")
     ap.add_argument("--repeat", type=int, default=1, help="repetitions (the best wall time of each is kept)")
+    ap.add_argument("--overhead-tasks", type=int, default=200, help="empty tasks per overhead timing")
     args = ap.parse_args(argv)
-    spec = spec_for(ensure_fmus(), args.end_time)
+    fmus = ensure_fmus()
+    spec = spec_for(fmus, args.end_time)
     best = {}
     for _ in range(args.repeat):
         for w in (1, 2):
@@ -75,7 +104,10 @@ def main(argv=None) -> dict:
     ratio = best[1]["wall"] / best[2]["wall"]
     print(f"throughput ratio 2 workers / 1 worker: {ratio:.2f} (target >= 1.7 on 2 idle cores; "
           f"{os.cpu_count()} CPUs here)")
-    out = {"bench": "sweep", "cases": best[1]["cases"], "end_time": args.end_time,
+    over = task_overhead(fmus, args.overhead_tasks)
+    print(f"per empty task on 2 workers: {over['inside']:.2f} ms with the FMU bytes ({over['bytes'] / 1e6:.2f} MB) "
+          f"inside, {over['scattered']:.2f} ms with them scattered once, {over['none']:.2f} ms without data")
+    out = {"bench": "sweep", "cases": best[1]["cases"], "end_time": args.end_time, "task_overhead_ms": over,
            "wall_1_worker": round(best[1]["wall"], 3), "wall_2_workers": round(best[2]["wall"], 3),
            "ratio": round(ratio, 3), "startup_1": round(best[1]["startup"], 2),
            "startup_2": round(best[2]["startup"], 2),
