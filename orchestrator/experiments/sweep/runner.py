@@ -205,8 +205,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                         _bar_update(bar, len(ran) - n_bad, n_bad, len(todo) - len(ran))
                         if on_result is not None:
                             on_result(row)
-                # what a worker killed while running a case left behind (the next case removes it too)
+                # what a worker killed while running a case left behind (the next case removes it too),
+                # on every worker's host and on this one (the embedded cluster's)
                 ex.on_every_worker(remove_stale_stages)
+                remove_stale_stages()
         except KeyboardInterrupt:
             interrupted = True
         finally:

@@ -19,13 +19,15 @@ STAGE_PREFIX = "railtrack-case-"
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, killed but not yet reaped by its parent, does not)."""
+    import psutil   # a dependency of dask.distributed
+
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
         return False
-    except PermissionError:   # another user's process
+    except psutil.AccessDenied:   # another user's process
         return True
-    return True
 
 
 def _stage_owner(name: str) -> tuple[int, str] | None:
