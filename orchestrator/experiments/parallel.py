@@ -178,8 +178,9 @@ class TaskStream:
     """Outcomes of ``fn`` over ``jobs`` in completion order, with bounded submission.
 
     A task that raises gives an Outcome with ``error`` and ``traceback`` and the stream goes on;
-    so does a task that killed ``allowed_failures + 1`` workers (``worker_deaths``). :meth:`cancel` (also called on leaving a
-    ``with`` block) stops submitting and cancels the tasks in flight.
+    so does a task that killed ``allowed_failures + 1`` workers (``worker_deaths``).
+    :meth:`cancel` (also called on leaving a ``with`` block) stops submitting and cancels the
+    tasks in flight.
     """
 
     def __init__(self, client, fn: Callable, jobs: Iterable[Job], window: int | None = None):
