@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import os
+import shutil
 import socket
 import tempfile
 import time
 import traceback
+from contextlib import contextmanager
 from pathlib import Path
 
 from orchestrator.experiments.sweep.spec import _LAYERS, _NAN, OUTPUTS
@@ -13,6 +15,58 @@ from orchestrator.cosim.results import is_completed
 
 
 # --------------------------------------------------------------------------- one case (on a worker)
+
+STAGE_PREFIX = "railtrack-case-"
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, killed but not yet reaped by its parent, does not)."""
+    import psutil   # a dependency of dask.distributed
+
+    try:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+    except psutil.AccessDenied:   # another user's process
+        return True
+
+
+def _stage_owner(name: str) -> tuple[int, str] | None:
+    """(process id, host) of a staging folder name ``railtrack-case-<pid>-<host>-<random>``
+    (the random part has no '-'; a '@' in the path would break pythonfmu's resource URI)."""
+    pid, sep, rest = name[len(STAGE_PREFIX):].partition("-")
+    host = rest.rpartition("-")[0]
+    return (int(pid), host) if name.startswith(STAGE_PREFIX) and sep and pid.isdigit() and host else None
+
+
+def remove_stale_stages(root: Path | str | None = None) -> list[Path]:
+    """Remove the staging folders (under ``root``, default the temporary folder) that case tasks
+    of this host left when their process was killed (``kill -9``, out of memory, a crash in an
+    FMU): those whose process id no longer runs. Returns the folders removed."""
+    root = Path(root if root is not None else tempfile.gettempdir())
+    host = socket.gethostname()
+    removed = []
+    for d in sorted(root.glob(f"{STAGE_PREFIX}*")):
+        owner = _stage_owner(d.name)
+        if owner is not None and owner[1] == host and owner[0] != os.getpid() and not _alive(owner[0]):
+            shutil.rmtree(d, ignore_errors=True)
+            removed.append(d)
+    return removed
+
+
+@contextmanager
+def _staging_folder():
+    """A temporary folder for one case, removed on every way out; while it is open, every
+    temporary file of this process (fmpy's extracted FMUs too) goes inside it, so a killed
+    process leaves one folder that the next task on the host removes."""
+    remove_stale_stages()
+    previous = tempfile.tempdir
+    with tempfile.TemporaryDirectory(prefix=f"{STAGE_PREFIX}{os.getpid()}-{socket.gethostname()}-") as tmp:
+        tempfile.tempdir = tmp
+        try:
+            yield Path(tmp)
+        finally:
+            tempfile.tempdir = previous
 
 
 def _outputs(summary: dict) -> dict:
@@ -34,7 +88,7 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
 
     task: ``case_id``, ``scenario`` (Scenario fields; file paths are the client's, kept as
     labels), ``settings``. files: role ('track.fmu', 'vehicle.fmu', 'profile.csv') -> bytes,
-    written into a temporary folder the run uses and deletes. Returns ``case_id``, ``status``
+    written into a temporary folder the run uses and deletes (:func:`_staging_folder`). Returns ``case_id``, ``status``
     ('completed', 'failed', 'interrupted'), ``reason``, ``outputs`` (:data:`OUTPUT_UNITS`, NaN
     unless computed), ``wall_time`` [s] (the whole task), ``simulated_time`` [s], ``worker``
     and ``files`` (name -> bytes: summary.json, series.csv, plots, error.txt on failure).
@@ -46,8 +100,7 @@ def run_case_task(task: dict, files: dict[str, bytes]) -> dict:
            "wall_time": _NAN, "simulated_time": _NAN, "worker": f"{socket.gethostname()}:{os.getpid()}",
            "files": {}}
     try:
-        with tempfile.TemporaryDirectory(prefix="railtrack-case-") as tmp:
-            tmp = Path(tmp)
+        with _staging_folder() as tmp:
             for role, data in files.items():
                 (tmp / role).write_bytes(data)
             kw = dict(task["scenario"])
