@@ -377,7 +377,7 @@ def test_case_that_kills_every_worker_is_failed_with_a_reason_and_the_others_com
     its own message; the other cases complete, exit code 1."""
     crash = _crashing_vehicle(fmu_dir / "vehicle_aln668.fmu", tmp_path / "vehicle_crash.fmu")
     extra = (f"[[cases]]\nspeed = 23.0\nvehicle = {json.dumps(str(crash))}\n"
-             '[[cases]]\nspeed = 24.0\n"track.parameters.K_g" = nan\n')
+             '[[cases]]\nspeed = 24.0\n"track.parameters.M_s" = -260.0\n')
     out, tmp = tmp_path / "out", tmp_path / "tmp"
     proc = _sweep(_sweep_toml(tmp_path / "sweep.toml", fmu_dir, [20.0, 21.0], extra), out, 2, tmp)
     text, _ = proc.communicate(timeout=180)
@@ -392,8 +392,8 @@ def test_case_that_kills_every_worker_is_failed_with_a_reason_and_the_others_com
     assert "\n" not in died["reason"]
     assert died["reason"] in (out / "cases" / died["case_id"] / "error.txt").read_text()
     rejected = rows[24.0]
-    assert rejected["status"] == "failed" and "K_g = nan is not a finite number" in rejected["reason"], rejected
-    assert "K_g = nan is not a finite number" in (out / "cases" / rejected["case_id"] / "error.txt").read_text()
+    assert rejected["status"] == "failed" and "M_s = -260.0 is outside the accepted range" in rejected["reason"], rejected
+    assert "M_s = -260.0 is outside the accepted range" in (out / "cases" / rejected["case_id"] / "error.txt").read_text()
     assert not list(tmp.glob(f"{STAGE_PREFIX}*"))
 
 
