@@ -6,7 +6,12 @@ Finishing steps (after ``pythonfmu``'s own builder):
 2. on Linux, when gcc is available, the error proxy (``error_proxy.c``) is compiled and
    becomes the FMU's binary, with pythonfmu's library renamed next to it, so that errors
    logged by the slave are returned as fmi2Error (see ``slave.py``);
-3. inputs that declare ``derivative_of`` (VarSpec) make the FMU interpolate its inputs:
+   The binary also starts the FMU's Python in hosts that are not Python (``python_boot.c``)
+   from ``resources/railtrack_python.txt``: the building interpreter's settings
+   (``python_env.py``);
+3. ``min``/``max`` from each VarSpec's accepted range and a ``DefaultExperiment`` are written
+   into the modelDescription;
+4. inputs that declare ``derivative_of`` (VarSpec) make the FMU interpolate its inputs:
    ``canInterpolateInputs="true"`` is written into the modelDescription and the proxy maps
    fmi2SetRealInputDerivatives (order 1) of the base input onto the derivative input (the
    value references are compiled into the proxy); pythonfmu itself has no such function.
@@ -14,6 +19,7 @@ Finishing steps (after ``pythonfmu``'s own builder):
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -28,13 +34,18 @@ from typing import Iterable, Mapping, Sequence
 
 from pythonfmu.builder import FmuBuilder  # imported first: a loaded FMU may later put its own pythonfmu on sys.path
 
-from .slave import CONFIG_FILE
+from .code_identity import package_hashes, source_hash  # noqa: F401 (source_hash: public here too)
+from .python_env import settings_text
+from .slave import CONFIG_FILE, PYTHON_FILE
 from .variables import VarSpec, derivative_pairs
 
 HERE = Path(__file__).resolve().parent
 INNER_SUFFIX = "_pythonfmu"
 #: what an FMU's Python needs besides its bundled sources (`pythonfmu deploy -f X.fmu` installs it)
 REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
+#: DefaultExperiment of every FMU: start and stop time [s], communication step [s] (the
+#: orchestrator's default Jacobi step, 1e-5 s; assumption: 0.1 s is a short, complete test run)
+DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 0.1, "stepSize": 1e-5}
 
 
 def declare_output_dependencies(fmu: Path, dependencies: Mapping[str, Sequence[str]], kind: str = "dependent") -> None:
@@ -83,24 +94,56 @@ def _fmpy_headers() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-def _add_units(xml_bytes: bytes, specs: Sequence[VarSpec], interpolate: bool = False) -> bytes:
+def range_attributes(spec: VarSpec) -> dict[str, str]:
+    """FMI ``min``/``max`` of a variable from its accepted range (``positive``: the smallest
+    value > 0, 5e-324 for a Real and 1 for an Integer, since FMI bounds are inclusive)."""
+    if spec.type == "Boolean":
+        return {}
+    out = {}
+    lower = spec.lower
+    if spec.positive:
+        tiny = 1 if spec.type == "Integer" else math.nextafter(0.0, 1.0)
+        lower = tiny if lower is None else max(lower, tiny)
+    for key, bound in (("min", lower), ("max", spec.upper)):
+        if bound is not None:
+            out[key] = str(int(math.ceil(bound) if key == "min" else math.floor(bound))) if spec.type == "Integer" else repr(float(bound))
+    return out
+
+
+def _finish_model_description(xml_bytes: bytes, specs: Sequence[VarSpec], interpolate: bool = False,
+                              experiment: Mapping[str, float] | None = None) -> bytes:
+    """Units, min/max, canInterpolateInputs and the DefaultExperiment (see the module docstring)."""
     root = ET.fromstring(xml_bytes)
     if interpolate:
         root.find("CoSimulation").set("canInterpolateInputs", "true")
+    table = {s.name: s for s in specs}
     units = {s.name: s.unit for s in specs if s.type == "Real" and s.unit}
     used = sorted(set(units.values()))
     for sv in root.iter("ScalarVariable"):
-        unit = units.get(sv.get("name"))
-        real = sv.find("Real")
-        if unit and real is not None:
-            real.set("unit", unit)
+        spec = table.get(sv.get("name"))
+        if spec is None:
+            continue
+        typed = sv.find(spec.type)
+        if typed is None:
+            continue
+        unit = units.get(spec.name)
+        if unit:
+            typed.set("unit", unit)
+        for key, value in range_attributes(spec).items():
+            typed.set(key, value)
+    children = list(root)
+    pos = next(i for i, ch in enumerate(children) if ch.tag == "CoSimulation") + 1
     if used:
         ud = ET.Element("UnitDefinitions")
         for u in used:
             ET.SubElement(ud, "Unit", name=u)
-        children = list(root)
-        pos = next(i for i, ch in enumerate(children) if ch.tag == "CoSimulation") + 1
         root.insert(pos, ud)
+    experiment = DEFAULT_EXPERIMENT if experiment is None else experiment
+    if experiment and root.find("DefaultExperiment") is None:
+        # schema order: ... UnitDefinitions, TypeDefinitions, LogCategories, DefaultExperiment, VendorAnnotations, ModelVariables
+        de = ET.Element("DefaultExperiment", {k: repr(float(v)) for k, v in experiment.items()})
+        names = [ch.tag for ch in root]
+        root.insert(names.index("ModelVariables") - (1 if "VendorAnnotations" in names else 0), de)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -121,10 +164,14 @@ def _compile_proxy(model_identifier: str, out_dir: Path, derivatives: Sequence[t
     if derivatives:
         pairs = ",".join(f"{{{u}u,{du}u}}" for u, du in derivatives)
         deriv = [f"-DDERIV_PAIRS={pairs}", f"-DDERIV_N={len(derivatives)}"]
+    include = sysconfig.get_config_var("INCLUDEPY") or sysconfig.get_paths()["include"]
+    if not (Path(include) / "Python.h").exists():
+        warnings.warn(f"error proxy not compiled: no Python.h in {include} (install the Python development headers)")
+        return None
     cmd = [
         "gcc", "-shared", "-fPIC", "-O2", "-std=gnu11",
-        f"-I{_fmpy_headers()}", f'-DINNER_NAME="{inner}"', *deriv,
-        str(HERE / "error_proxy.c"), "-o", str(target), "-ldl",
+        f"-I{_fmpy_headers()}", f"-I{include}", f'-DINNER_NAME="{inner}"', *deriv,
+        str(HERE / "error_proxy.c"), str(HERE / "python_boot.c"), "-o", str(target), "-ldl",
     ]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
@@ -141,6 +188,7 @@ def build_fmu(
     config: dict | None = None,
     error_proxy: bool = True,
     dependencies: Mapping[str, Sequence[str]] | None = None,
+    default_experiment: Mapping[str, float] | None = None,
 ) -> Path:
     """Build ``dest`` (an .fmu path) from ``script`` with ``packages`` in its resources.
 
@@ -148,6 +196,8 @@ def build_fmu(
     as the number of load points); ``specs`` must be the table the slave registers for
     that config (used to add units). ``dependencies`` (output name -> the inputs it depends
     on directly; [] = none) is written into ModelStructure, see declare_output_dependencies.
+    ``default_experiment`` (startTime, stopTime, stepSize [s]; default DEFAULT_EXPERIMENT) is
+    written as the DefaultExperiment.
     """
     script, dest = Path(script).resolve(), Path(dest).resolve()
     dest.parent.mkdir(parents=True, exist_ok=True)
@@ -155,17 +205,20 @@ def build_fmu(
     with tempfile.TemporaryDirectory(prefix="railtrack_build_") as tmp:
         tmp = Path(tmp)
         cfg = tmp / CONFIG_FILE
-        full = dict(config or {}, source_hash=source_hash(packages))
+        full = dict(config or {}, source_hash=source_hash(packages),
+                    package_hashes=package_hashes([*packages, script]))
         cfg.write_text(json.dumps(full, indent=1), encoding="utf-8")
         req = tmp / "requirements.txt"
         req.write_text(REQUIREMENTS, encoding="utf-8")
+        py = tmp / PYTHON_FILE
+        py.write_text(settings_text(), encoding="utf-8")
         for p in packages:
             if not p.exists():
                 raise FileNotFoundError(f"{p} (to bundle into the FMU) does not exist")
         raw = FmuBuilder.build_FMU(
             script,
             dest=tmp / "raw.fmu",
-            project_files=packages + [cfg, req],
+            project_files=packages + [cfg, req, py],
             canGetAndSetFMUstate=True,
             canSerializeFMUstate=True,
         )
@@ -182,7 +235,8 @@ def build_fmu(
                     data = zin.read(name)
                     if name == "modelDescription.xml":
                         # input derivatives need the proxy (pythonfmu's binary has no such function)
-                        data = _add_units(data, specs, interpolate=proxy is not None and bool(derivative_pairs(specs)))
+                        data = _finish_model_description(data, specs, experiment=default_experiment,
+                                                         interpolate=proxy is not None and bool(derivative_pairs(specs)))
                     if proxy is not None and name == f"binaries/linux64/{model_id}.so":
                         zout.writestr(f"binaries/linux64/{model_id}{INNER_SUFFIX}.so", data)
                         zout.write(proxy, name)
@@ -191,21 +245,6 @@ def build_fmu(
     if dependencies is not None:
         declare_output_dependencies(dest, dependencies)
     return dest
-
-
-def source_hash(packages: Iterable[Path]) -> str:
-    """SHA-256 over the Python sources of ``packages`` (to tell a stale FMU from a fresh one)."""
-    import hashlib
-
-    h = hashlib.sha256()
-    for pkg in sorted(Path(p) for p in packages):
-        files = [pkg] if pkg.is_file() else sorted(pkg.rglob("*.py"))
-        for f in files:
-            if "__pycache__" in f.parts:
-                continue
-            h.update(f.relative_to(pkg.parent).as_posix().encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()
 
 
 def fmu_config(fmu: Path) -> dict:
@@ -220,10 +259,3 @@ def fmu_config(fmu: Path) -> dict:
 def package_dir(module) -> Path:
     """Directory of an imported package (for ``packages=``)."""
     return Path(os.path.dirname(module.__file__))
-
-
-def python_config_note() -> str:
-    """Where libpython lives, for hosts that are not Python (documentation helper)."""
-    libdir = sysconfig.get_config_var("LIBDIR")
-    ldlib = sysconfig.get_config_var("LDLIBRARY")
-    return os.path.join(libdir or "", ldlib or "libpython3.so")

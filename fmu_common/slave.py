@@ -27,9 +27,12 @@ from typing import Any
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
+from .code_identity import foreign_code
 from .variables import VarSpec, by_name, check_range
 
 CONFIG_FILE = "railtrack_build.json"
+#: the building interpreter's settings, read by the FMU's binary in non-Python hosts (python_boot.c)
+PYTHON_FILE = "railtrack_python.txt"
 _CLS = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUS = {
     "parameter": Fmi2Causality.parameter,
@@ -69,6 +72,9 @@ class SafeSlave(Fmi2Slave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.config = read_build_config(self.resources)
+        foreign = foreign_code(self.resources, self.config.get("package_hashes", {}))
+        if foreign:  # fmi2Instantiate returns NULL with this message
+            raise RuntimeError(foreign)
         self.specs = self.variable_specs(self.config)
         self.spec_by_name = by_name(self.specs)
         self.values: dict[str, Any] = {s.name: s.start for s in self.specs}
@@ -220,6 +226,11 @@ class SafeSlave(Fmi2Slave):
             self.values = dict(state["values"])
             self.time = state["time"]
             self.start_time = state["start_time"]
+            if state["initialized"] and not self.initialized:
+                # restored before initialisation (FMI 2.0 allows it): build the model from the
+                # restored parameters first, then overwrite its state with the saved one
+                self.on_initialize()
+                self.values = dict(state["values"])
             self.initialized = state["initialized"]
             self.failure = state["failure"]
             self.restore_model_state(state["model"])
