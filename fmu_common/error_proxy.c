@@ -126,15 +126,11 @@ static int resource_path(const char *uri, char *out, size_t n, char *err, size_t
     size_t k = 0;
     for (; *p; p++) {
         int c = (unsigned char)*p;
-        if (c == '%') {
-            int hi = hexval(p[1]), lo = hi < 0 ? -1 : hexval(p[2]);
-            if (hi < 0 || lo < 0) {
-                snprintf(err, errn, "fmuResourceLocation %s: bad percent-encoding at \"%.3s\"", uri, p);
-                return -1;
-            }
+        int hi = c == '%' ? hexval(p[1]) : -1, lo = hi < 0 ? -1 : hexval(p[2]);
+        if (hi >= 0 && lo >= 0) {
             c = hi * 16 + lo;
             p += 2;
-        } else if (c == '?' || c == '#') {
+        } else /* a '%' without two hex digits is taken as it is (hosts that do not encode paths) */ if (c == '?' || c == '#') {
             break; /* query and fragment are not part of the path */
         }
         if (c == 0 || k + 1 >= n) {
