@@ -93,7 +93,7 @@ def make_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_run)
 
     for module in ("orchestrator.materials_cli", "orchestrator.study_cli", "orchestrator.ssp_cli",
-                   "orchestrator.sweep_cli"):
+                   "orchestrator.sweep_cli", "orchestrator.fmu_env_cli"):
         importlib.import_module(module).register_cli(sub)  # a broken subcommand module is an error
     return parser
 
