@@ -345,6 +345,38 @@ def _sweep(args) -> int:
     return 0 if res.complete else 1
 
 
+# ------------------------------------------------------------------ fmu-env
+# The Python an FMU starts in a host that is not Python: this interpreter's settings (what a
+# build records in each FMU's resources/railtrack_python.txt) and those each FMU recorded.
+def _add_fmu_env(sub) -> None:
+    p = sub.add_parser("fmu-env", help="the Python the FMUs start in hosts that are not Python (and how to change it)")
+    p.add_argument("fmus", nargs="*", help="FMU files whose recorded Python to show")
+    p.set_defaults(func=_fmu_env)
+
+
+def _fmu_env(args) -> int:
+    import zipfile
+
+    from fmu_common.python_env import settings_text
+    from fmu_common.slave import PYTHON_FILE
+
+    print("# this Python (what a build here records):")
+    sys.stdout.write(settings_text())
+    for fmu in args.fmus:
+        with zipfile.ZipFile(fmu) as z:
+            try:
+                text = z.read(f"resources/{PYTHON_FILE}").decode("utf-8")
+            except KeyError:
+                raise ValueError(f"{fmu}: no resources/{PYTHON_FILE} (built before the FMUs recorded their Python)")
+        print(f"# recorded in {fmu}:")
+        sys.stdout.write(text)
+    print("# In a host that is not Python the FMU uses, in order: RAILTRACK_PYTHON (a python3 of the same")
+    print("# version, with a shared libpython, numpy and scipy), the recorded Python, python3 on PATH. To use")
+    print("# this Python on this machine (e.g. FMUs built elsewhere):")
+    print(f"export RAILTRACK_PYTHON={sys.executable}")
+    return 0
+
+
 # ------------------------------------------------------------------ securing Dask (sweep, study)
 # --tls-ca-file/--tls-cert/--tls-key build a mutual-TLS Security; without them Dask's own
 # configuration applies (distributed.comm.tls.* in a Dask config file, or the
@@ -402,6 +434,7 @@ def make_parser() -> argparse.ArgumentParser:
     _add_study(sub)
     _add_export_ssp(sub)
     _add_sweep(sub)
+    _add_fmu_env(sub)
     return parser
 
 
