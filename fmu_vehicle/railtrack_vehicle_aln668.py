@@ -44,7 +44,7 @@ def _parameter_specs() -> list[VarSpec]:
     specs += [VarSpec(name, "parameter", "Real", unit, desc, getattr(_D, field), **rng)
               for name, field, unit, desc, rng in _PARAMETERS]
     specs.append(VarSpec("wheel_diameter", "parameter", "Real", "m",
-                         "nominal wheel diameter (published; not used by the vehicle dynamics, read by the master for the Hertz contact)",
+                         "nominal wheel diameter (published data; not used by the vehicle dynamics nor by the master, whose Hertz coefficient comes from the scenario)",
                          0.92, positive=True))
     return specs
 

@@ -162,7 +162,7 @@ def test_typed_toml_values(fmu_dir, tmp_path, extra, words):
     ("n_sleepers = 60.7", "track.parameters.n_sleepers = 60.7 must be an integer"),
     ("n_sleepers = 0", "track.parameters.n_sleepers = 0 is outside the accepted range"),
     ("K_g = nan", "track.parameters.K_g = nan must be a finite number"),
-    ("M_s = -260.0", "M_s = -260.0 is outside the accepted range (0, inf)"),  # the FMU's own message
+    ("M_s = -260.0", "M_s = -260.0 is outside the accepted range (0, inf)"),  # its declared min (> 0)
     ("n_sleepers = 1000000", "of memory"),
 ])
 def test_bad_track_parameters_are_one_line_with_the_key(fmu_dir, tmp_path, params, words):

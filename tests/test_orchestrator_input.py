@@ -8,7 +8,7 @@ from fmu_contact.contact import HertzContact
 from orchestrator.cosim.fmu_io import FmuLoadError
 from fmu_contact.irregularity import NoIrregularity
 from orchestrator.cosim.run import run
-from orchestrator.cosim.scenario import Scenario, scenario_from_dict
+from orchestrator.cosim.scenario import IrregularityConfig, Scenario, scenario_from_dict
 
 
 def test_unknown_toml_keys_name_the_key_and_the_closest_valid_one():
@@ -99,11 +99,12 @@ def _drop_variables(src, dst, names):
 @pytest.mark.fmu
 def test_vehicle_fmu_with_missing_variables_lists_them_all(fmu_dir, tmp_path):
     bad = tmp_path / "bad_vehicle.fmu"
-    _drop_variables(fmu_dir / "vehicle_sprung.fmu", bad, {"wheel[2].velocity", "speed", "wheel[1].static_force"})
+    dropped = {"wheel[2].velocity", "speed", "wheel[1].static_force", "wheel[2].displacement_start"}
+    _drop_variables(fmu_dir / "vehicle_sprung.fmu", bad, dropped)
     with pytest.raises(FmuLoadError) as e:
         CoupledFmus(fmu_dir / "track.fmu", bad, HertzContact(1e11), NoIrregularity(), 1e-4)
     msg = str(e.value)
-    for name in ("wheel[2].velocity", "speed", "wheel[1].static_force"):
+    for name in dropped:  # all of them, up front (displacement_start of wheel 2 too)
         assert name in msg
 
 
@@ -137,15 +138,17 @@ def test_corrupt_and_non_fmi2_files(fmu_dir, tmp_path):
 
 @pytest.mark.fmu
 def test_an_fmu_side_error_reaches_the_exception_text(fmu_dir):
-    """The track FMU rejects a negative mass at initialisation; the exception names the FMI
+    """The track FMU rejects a size its memory cannot hold at initialisation (each value is in
+    its declared range, so the master's own check passes it); the exception names the FMI
     function, the status and the FMU's own message (logged through the instance's callback)."""
     from orchestrator.cosim.fmu_io import FmuCallError
 
     sc = Scenario(track_fmu=str(fmu_dir / "track.fmu"), vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
-                  track_parameters={"n_sleepers": 60, "M_s": -1.0}, end_time=0.01, plots=False)
+                  track_parameters={"n_sleepers": 1_000_000}, irregularity=IrregularityConfig(kind="none"),
+                  end_time=0.01, plots=False)
     with pytest.raises(FmuCallError) as info:
         run(sc)
     text = str(info.value)
     assert text.startswith("track: fmi2ExitInitializationMode failed with status 3 (error): ")
-    assert "M_s = -1.0 is outside the accepted range (0, inf)" in text
+    assert "n_sleepers = 1000000" in text and "of memory" in text
     assert info.value.status == 3 and info.value.messages

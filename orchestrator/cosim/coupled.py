@@ -27,6 +27,7 @@ from fmu_contact.irregularity import Profile
 
 WHEEL_QUANTITIES = ("force", "displacement", "velocity", "x", "static_force")
 VEHICLE_PARAMETERS = ("x0", "speed")
+WHEEL_PARAMETERS = ("displacement_start",)  # per wheel: the static start sets it
 LOAD_QUANTITIES = ("x", "force", "displacement", "velocity")
 TRACK_LAYERS = LAYER_KEYS
 """The track levels of the probe and envelope outputs (docs/interface.md), in this order."""
@@ -65,7 +66,8 @@ def check_vehicle_interface(vehicle: FmuSlave) -> int:
     pat = re.compile(r"^wheel\[(\d+)\]\.")
     top = max([int(m.group(1)) for s in names if (m := pat.match(s))], default=1)
     missing = [p for p in VEHICLE_PARAMETERS if p not in names]
-    missing += [f"wheel[{j}].{q}" for j in range(1, top + 1) for q in WHEEL_QUANTITIES if f"wheel[{j}].{q}" not in names]
+    missing += [f"wheel[{j}].{q}" for j in range(1, top + 1) for q in WHEEL_QUANTITIES + WHEEL_PARAMETERS
+                if f"wheel[{j}].{q}" not in names]
     if missing:
         raise FmuLoadError(
             f"vehicle FMU {vehicle.path} does not follow docs/interface.md; missing variables: "

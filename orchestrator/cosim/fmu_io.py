@@ -121,6 +121,9 @@ def parameter_values(md, overrides: dict | None = None) -> dict:
     return out
 
 
+_TINY = 5e-324  # the smallest positive double: the declared min of a Real that must be > 0
+
+
 def parameter_problems(md, values: dict, where: str) -> list[str]:
     """What is wrong with ``values`` (name -> value) for the FMU of ``md``, one line each,
     naming ``where.<name>``: an unknown variable (with the closest name), a value of the wrong
@@ -155,8 +158,9 @@ def parameter_problems(md, values: dict, where: str) -> list[str]:
             continue
         lo, hi = (typed_value(v.type, b) if b is not None else None for b in (v.min, v.max))
         if v.type in ("Real", "Integer", "Enumeration") and (lo is not None and value < lo or hi is not None and value > hi):
-            out.append(f"{label} is outside the accepted range [{'-inf' if lo is None else lo}, "
-                       f"{'inf' if hi is None else hi}]" + (f" {v.unit}" if getattr(v, "unit", None) else ""))
+            low = "(-inf" if lo is None else "(0" if lo == _TINY else f"[{lo}"  # min 5e-324 declares "> 0"
+            out.append(f"{label} is outside the accepted range {low}, {'inf)' if hi is None else f'{hi}]'}"
+                       + (f" {v.unit}" if getattr(v, "unit", None) else ""))
     return out
 
 
