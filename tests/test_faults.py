@@ -409,3 +409,19 @@ def test_only_staging_folders_of_dead_processes_on_this_host_are_removed(tmp_pat
         (d / "sub").mkdir(parents=True)
     assert remove_stale_stages(tmp_path) == [dead]
     assert not dead.exists() and alive.exists() and mine.exists() and other_host.exists()
+
+
+def test_a_model_description_that_does_not_match_its_binary_is_reported(fmu_dir, tmp_path):
+    from orchestrator.cosim.fmu_io import FmuLoadError, FmuSlave
+
+    src, dst = fmu_dir / "vehicle_aln668.fmu", tmp_path / "edited.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                guid = text.split('guid="', 1)[1].split('"', 1)[0]
+                data = text.replace(guid, "{00000000-0000-0000-0000-000000000000}").encode()
+            zout.writestr(item, data)
+    with pytest.raises(FmuLoadError, match="was built with GUID"):
+        FmuSlave(dst, "vehicle")

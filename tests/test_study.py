@@ -79,14 +79,13 @@ def test_run_case_records_an_error_instead_of_raising(tmp_path, fmu_dir):
     assert row["status"] == "failed" and "does not exist" in row["reason"]
     assert math.isnan(row["max_subgrade_force"])
     assert json.loads((tmp_path / "x_r0" / "summary.json").read_text())["status"] == "failed"
-    # a bad value is rejected by the track FMU itself at initialisation; its message reaches the row
+    # a bad value is rejected before the run (the FMU's declared range), naming the key, in the row
     bad = dict(task, scenario=dict(task["scenario"], track_fmu=str(fmu_dir / "track.fmu"),
                                    vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
                                    end_time=0.01, track_parameters={"n_sleepers": 60, "layer": 1, "K_sb": -1.0}))
     row = run_case(bad)
     assert row["status"] == "failed", row
-    assert "fmi2ExitInitializationMode failed with status 3" in row["reason"]
-    assert "K_sb = -1.0 is outside the accepted range (0, inf)" in row["reason"]
+    assert "track.parameters.K_sb = -1.0 is outside the accepted range (0, inf)" in row["reason"]
 
 
 # --------------------------------------------------------------------------- claim logic

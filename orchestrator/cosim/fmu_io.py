@@ -183,6 +183,8 @@ def file_sha256(path: Path) -> str:
 def read_description(path: Path):
     """modelDescription of ``path``, with clear errors for unusable files."""
     path = Path(path)
+    if path.is_dir():
+        raise FmuLoadError(f"FMU file {path} is a directory, not an .fmu file")
     if not path.is_file():
         raise FmuLoadError(f"FMU file {path} does not exist")
     if not zipfile.is_zipfile(path):
@@ -213,13 +215,25 @@ class FmuSlave:
         self.md = read_description(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.guid = self.md.guid
+        from fmu_common.build import fmu_config
+
+        built = fmu_config(self.path).get("guid")  # an FMU built by this project records its GUID
+        if built is not None and built != self.guid:
+            raise FmuLoadError(f"{self.path}: modelDescription.xml has GUID {self.guid}, but the FMU was built "
+                               f"with GUID {built} (its modelDescription was replaced or edited): rebuild it")
         self.unzip_dir = extract(str(self.path))
         self.can_get_set_state = bool(self.md.coSimulation.canGetAndSetFMUstate)
-        self.fmu = FMU2LoggingSlave(
-            guid=self.md.guid, unzipDirectory=self.unzip_dir,
-            modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name,
-        )
-        self.fmu.instantiate(callbacks=self.fmu.callbacks_struct(), loggingOn=False)
+        instantiated = False
+        try:
+            self.fmu = FMU2LoggingSlave(
+                guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name,
+            )
+            self.fmu.instantiate(callbacks=self.fmu.callbacks_struct(), loggingOn=False)
+            instantiated = True
+        finally:
+            if not instantiated:  # the extracted copy goes on every path
+                shutil.rmtree(self.unzip_dir, ignore_errors=True)
         self._freed = False
 
     # ------------------------------------------------------------------ names
