@@ -392,3 +392,20 @@ def test_plain_tcp_scheduler_gets_a_warning_and_tls_options_are_checked(tmp_path
     assert rc == 2 and "--tls-ca-file" in capsys.readouterr().err
     rc = sweep_main(["sweep", str(cfg), "--tls-cert", str(cfg), "--quiet"])
     assert rc == 2 and "go together" in capsys.readouterr().err
+
+
+def test_workers_are_spawned_without_the_resources_folders_of_loaded_fmus(tmp_path):
+    """pythonfmu puts an FMU's resources folder on sys.path and spawn copies sys.path: a worker
+    would import the physics from an old FMU's copy (and refuse a newer FMU's other code)."""
+    from orchestrator.experiments.parallel import _without_fmu_paths
+
+    res = tmp_path / "resources"
+    res.mkdir()
+    (res / "railtrack_build.json").write_text("{}")
+    sys.path.append(str(res))
+    try:
+        with _without_fmu_paths():
+            assert str(res) not in sys.path
+        assert str(res) in sys.path
+    finally:
+        sys.path.remove(str(res))

@@ -229,7 +229,11 @@ class FmuSlave:
                 guid=self.md.guid, unzipDirectory=self.unzip_dir,
                 modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name,
             )
-            self.fmu.instantiate(callbacks=self.fmu.callbacks_struct(), loggingOn=False)
+            try:
+                self.fmu.instantiate(callbacks=self.fmu.callbacks_struct(), loggingOn=False)
+            except Exception as exc:  # fmpy: "Failed to instantiate model"; the FMU's log says why
+                said = " | ".join(m for _, _, m in self.fmu.log) or "the FMU logged no message"
+                raise FmuLoadError(f"{self.path}: fmi2Instantiate failed: {said}") from exc
             instantiated = True
         finally:
             if not instantiated:  # the extracted copy goes on every path

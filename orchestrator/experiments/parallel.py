@@ -151,7 +151,7 @@ class DaskExecutor:
             if self.quiet:
                 warnings.simplefilter("ignore")
             if self.scheduler is None:
-                with _sigint_ignored_in_children():
+                with _sigint_ignored_in_children(), _without_fmu_paths():
                     self.cluster = LocalCluster(
                         n_workers=self.workers or default_workers(), threads_per_worker=1, processes=True,
                         host=LOCAL_HOST, dashboard_address=None, security=self.security,
@@ -281,6 +281,22 @@ class TaskStream:
             fut.release()
             self._fill()
             yield outcome
+
+
+@contextmanager
+def _without_fmu_paths():
+    """Spawn workers without the resources folders of FMUs this process has loaded on their
+    sys.path (pythonfmu adds them; multiprocessing's spawn copies sys.path): a worker would
+    otherwise import the physics packages from an old FMU's copy, and a newer FMU would find
+    other code already loaded under their names."""
+    import sys
+
+    saved = list(sys.path)
+    sys.path[:] = [p for p in saved if not os.path.isfile(os.path.join(p, "railtrack_build.json"))]
+    try:
+        yield
+    finally:
+        sys.path[:] = saved
 
 
 @contextmanager
