@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus
@@ -167,8 +168,6 @@ def run(sc: Scenario, progress: bool = False) -> Result:
     linear algebra of the FMUs is small, and a multi-threaded BLAS spends more time starting
     and spinning threads than computing (measured 10-60x slower factorisations under load).
     """
-    from threadpoolctl import threadpool_limits
-
     with threadpool_limits(limits=1, user_api="blas"), stop_on_signals() as stop:
         return _run(sc, progress, stop)
 
@@ -185,6 +184,16 @@ def _run(sc: Scenario, progress: bool, stop: StopRequest) -> Result:
     h = sc.comm_step
     sysf = CoupledFmus(Path(sc.track_fmu), Path(sc.vehicle_fmu), contact, base_profile, h,
                        interpolate_inputs=sc.interpolate_inputs)
+    # the BLAS libraries the FMUs loaded when they were instantiated (scipy's, for the track)
+    # are limited too: threadpoolctl limits only those loaded when the limit is set
+    blas = threadpool_limits(limits=1, user_api="blas")
+    try:
+        return _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, scheme, h)
+    finally:
+        blas.restore_original_limits()
+
+
+def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, scheme, h) -> Result:
     wall0 = time.perf_counter()
     recorder = None
     vehicle_set, track_set = dict(sc.vehicle_parameters), dict(sc.track_parameters)
