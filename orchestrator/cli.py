@@ -65,7 +65,7 @@ def _run(args) -> int:
         build_all(Path("build"))
     with ResultsFolder(Path(args.out), overwrite=args.overwrite) as folder:  # checked and locked before the run
         result = run(sc, progress=not args.quiet)
-        paths = result.write(folder.staging, plots=sc.plots)
+        paths = result.write(folder.staging, plots=sc.plots or args.plots)
         out = folder.commit()
     s = result.summary
     print(f"status: {s['status']}{(' - ' + s['reason']) if s['reason'] else ''}")
@@ -428,6 +428,8 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true",
                    help="replace an --out folder that already holds results (whole: no stale files stay)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--plots", action="store_true",
+                   help="also write contact_forces.png, probe_deflections.png, envelopes.png (about 1 s more)")
     r.set_defaults(func=_run)
 
     _add_materials(sub)

@@ -60,7 +60,7 @@ class Result:
         """(n_records, n_wheels) contact forces [N]."""
         return np.column_stack([self.series[n] for n in _wheel_fields(self.series, "contact_force")])
 
-    def write(self, out_dir: Path, plots: bool = True) -> list[Path]:
+    def write(self, out_dir: Path, plots: bool = False) -> list[Path]:
         """series.csv, summary.json and (optionally) plots into ``out_dir``."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)

@@ -42,7 +42,7 @@ sub-ballast track, ALn 668 at 90 km/h, FRA class 6)::
 
     [output]
     interval = 5e-4            # recording interval [s] (a multiple of the step)
-    plots = true
+    plots = false              # contact_forces.png, probe_deflections.png, envelopes.png
     blowup_displacement = 0.05 # [m] |displacement| that stops the run as a blow-up
 """
 from __future__ import annotations
@@ -91,7 +91,7 @@ class Scenario:
     c_h: float | None = None
     irregularity: IrregularityConfig = field(default_factory=IrregularityConfig)
     output_interval: float = 5e-4
-    plots: bool = True
+    plots: bool = False  # matplotlib costs ~1 s per run (import and render): opt-in
     blowup_displacement: float = 0.05
     interpolate_inputs: bool = True
     source: str = "defaults"

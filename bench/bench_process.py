@@ -1,0 +1,113 @@
+"""Whole-process cost of `railtrack run` (default pass) and of the studies, with its phases.
+
+For each source tree given (default: this checkout; ``--before DIR`` adds another checkout,
+e.g. an older commit exported with ``git archive``, measured in the same run, alternating),
+each in its own fresh Python process with PYTHONPATH = the tree and the tree as working
+directory (so its ``build/`` FMUs are used):
+
+- ``process``: wall time of ``python -m orchestrator.cli run --quiet --out TMP --overwrite``;
+- ``imports``: importing the master (``orchestrator.cosim.run``, ``...results``);
+  ``load``: FMU loading and checks up to the first FMU call of the run (run() minus the
+  run's own ``wall_time``); ``run``: the run's ``wall_time`` (initialisation and stepping);
+  ``write``: ``Result.write`` (series.csv, summary.json; no plots);
+- with ``--study``: ``railtrack study --quick`` and, with ``--full``, ``railtrack study``
+  (one process each, once).
+
+Medians over ``--repeat`` (default 5). The machine's load average is printed with the table:
+timings on a shared machine are noisy, compare the trees within one run.
+
+Usage: python bench/bench_process.py [--before DIR] [--repeat 5] [--study] [--full]
+Prints a table and a final JSON line.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+PHASES = r"""
+import json, sys, time, tempfile
+t0 = time.perf_counter()
+from orchestrator.cosim.run import run
+from orchestrator.cosim.scenario import Scenario
+t1 = time.perf_counter()
+r = run(Scenario())
+t2 = time.perf_counter()
+with tempfile.TemporaryDirectory() as d:
+    r.write(d)
+t3 = time.perf_counter()
+s = r.summary
+print(json.dumps({"imports": t1 - t0, "load": (t2 - t1) - s["wall_time"], "run": s["wall_time"],
+                  "write": t3 - t2, "peak": s["peak_contact_force"], "min": s["min_contact_force"],
+                  "subgrade": s["max_subgrade_force"],
+                  "fmu_steps_per_step": s["coupling_stats"]["fmu_steps"] / max(1, s["coupling_stats"]["steps"])}))
+"""
+
+
+def _env(tree: Path) -> dict:
+    return dict(os.environ, PYTHONPATH=str(tree))
+
+
+def _timed(cmd, tree: Path) -> float:
+    t = time.perf_counter()
+    subprocess.run(cmd, cwd=tree, env=_env(tree), check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t
+
+
+def measure(tree: Path, out: Path) -> dict:
+    process = _timed([sys.executable, "-m", "orchestrator.cli", "run", "--quiet", "--out", str(out), "--overwrite"],
+                     tree)
+    ph = subprocess.run([sys.executable, "-c", PHASES], cwd=tree, env=_env(tree), check=True,
+                        capture_output=True, text=True)
+    return dict(json.loads(ph.stdout.strip().splitlines()[-1]), process=process)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--before", type=Path, help="another source tree to measure in the same run")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--study", action="store_true", help="also time `railtrack study --quick`")
+    ap.add_argument("--full", action="store_true", help="with --study: also the full `railtrack study`")
+    args = ap.parse_args(argv)
+    trees = {"after": ROOT} if args.before is None else {"before": args.before.resolve(), "after": ROOT}
+    for tree in trees.values():
+        if not (tree / "build" / "track.fmu").exists():
+            raise SystemExit(f"{tree}/build has no FMUs: run `railtrack build` there first")
+    samples = {k: [] for k in trees}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeat):
+            for name, tree in trees.items():
+                samples[name].append(measure(tree, Path(tmp) / f"{name}{i}"))
+        studies = {}
+        if args.study:
+            for name, tree in trees.items():
+                cmds = [("study_quick", ["study", "--quick"])] + ([("study_full", ["study"])] if args.full else [])
+                for key, sub in cmds:
+                    studies.setdefault(name, {})[key] = _timed(
+                        [sys.executable, "-m", "orchestrator.cli", *sub, "--out", str(Path(tmp) / f"{name}_{key}")],
+                        tree)
+    keys = ["process", "imports", "load", "run", "write", "fmu_steps_per_step"]
+    med = {n: {k: statistics.median(s[k] for s in samples[n]) for k in keys} for n in trees}
+    for n in trees:
+        med[n].update({k: samples[n][0][k] for k in ("peak", "min", "subgrade")})
+        med[n].update(studies.get(n, {}))
+    print(f"load average {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cores; medians of {args.repeat}")
+    cols = keys + ["peak", "min", "subgrade"] + sorted({k for v in studies.values() for k in v})
+    print(f"{'tree':<8}" + "".join(f"{c:>20}" for c in cols))
+    for n in trees:
+        print(f"{n:<8}" + "".join(f"{med[n][c]:>20.4g}" for c in cols))
+    out = {"bench": "process", "load_average": os.getloadavg()[0], "repeat": args.repeat, "medians": med}
+    print(json.dumps(out))
+    return out
+
+
+if __name__ == "__main__":
+    main()
