@@ -161,6 +161,66 @@ def modal_frequencies(n_modes: int, EI: float, m: float, length: float) -> np.nd
     return (k * math.pi / length) ** 2 * math.sqrt(EI / m)
 
 
+class SleeperModes:
+    """Mode shapes sampled at the sleepers, Phi (N x K), applied as Phi = Phi0 F.
+
+    With sleepers at x_i = (i - 1/2) d and l = N d, sin(k pi x_i / l) is periodic in k with
+    period 4N, with sin((2N - j) th_i) = sin(j th_i) and sin((2N + j) th_i) = -sin(j th_i): every
+    column k of Phi is +-1 times one of the columns 1..N (or zero, k = 0 mod 2N). Phi0 holds
+    those N columns (N x N) and F (N x K, one +-1 per column) folds the K modal coordinates onto
+    them, so Phi X and Phi' y cost N^2 + K instead of N K. Falls back to the dense Phi when the
+    columns do not alias that way (checked to round-off) or K <= N."""
+
+    def __init__(self, phi: np.ndarray):
+        N, K = phi.shape
+        self.dense = phi
+        self.fold = None
+        if K <= N:
+            return
+        k = np.arange(1, K + 1)
+        m = k % (4 * N)
+        sign = np.where(m > 2 * N, -1.0, 1.0)
+        m = np.where(m > 2 * N, m - 2 * N, m)
+        rep = np.where(m <= N, m, 2 * N - m)             # 0: a zero column
+        phi0 = np.ascontiguousarray(phi[:, :N])
+        cols = np.flatnonzero(rep > 0)
+        F = np.zeros((N, K))
+        F[rep[cols] - 1, cols] = sign[cols]
+        if not np.allclose(phi0 @ F, phi, rtol=0.0, atol=1e-12 * float(np.abs(phi).max())):
+            return
+        # F X = sums of the signed rows of X per alias class (every class 1..N is present: K > N)
+        order = cols[np.argsort(rep[cols], kind="stable")]
+        self.phi0, self.K = phi0, K
+        self.fold = (order, sign[order], np.searchsorted(rep[order], np.arange(1, N + 1)))
+        self.unfold = (cols, sign[cols], rep[cols] - 1)
+
+    def dot(self, X: np.ndarray) -> np.ndarray:
+        """Phi X for X of shape (K,) or (K, m)."""
+        if self.fold is None:
+            return self.dense @ X
+        order, sg, starts = self.fold
+        Xs = X[order] * (sg if X.ndim == 1 else sg[:, None])
+        return self.phi0 @ np.add.reduceat(Xs, starts, axis=0)
+
+    def tdot(self, y: np.ndarray) -> np.ndarray:
+        """Phi' y for y of shape (N,) or (N, m)."""
+        if self.fold is None:
+            return self.dense.T @ y
+        cols, sg, rep = self.unfold
+        z = self.phi0.T @ y
+        out = np.zeros((self.K,) + z.shape[1:])
+        out[cols] = z[rep] * (sg if z.ndim == 1 else sg[:, None])
+        return out
+
+    def rows(self, idx) -> "SleeperModes":
+        """The modes at the sleepers ``idx`` only (rows of Phi)."""
+        out = SleeperModes.__new__(SleeperModes)
+        out.dense, out.fold = np.ascontiguousarray(self.dense[idx]), self.fold
+        if self.fold is not None:
+            out.phi0, out.K, out.unfold = np.ascontiguousarray(self.phi0[idx]), self.K, self.unfold
+        return out
+
+
 @dataclass
 class TrackState:
     """Dynamic state: displacement u, velocity v, acceleration a (all length n)."""
@@ -184,6 +244,7 @@ class TrackModel:
         self.l = p.length
         self.x_sleepers = (np.arange(1, N + 1) - 0.5) * p.d
         self.phi = sine_modes(self.x_sleepers, K, p.m_r, self.l)            # N x K
+        self.phi_op = SleeperModes(self.phi)
         self.omega_r = modal_frequencies(K, p.EI_r, p.m_r, self.l)
         asphalt = p.layer == LAYER_ASPHALT
         self.asphalt = asphalt
@@ -204,6 +265,7 @@ class TrackModel:
         dc[self.sl_r] = 2 * p.xi_r * self.omega_r
         if asphalt:
             self.psi = sine_modes(self.x_sleepers, n3, p.m_sb, self.l)      # N x K~
+            self.psi_op = SleeperModes(self.psi)
             self.omega_sb = modal_frequencies(n3, p.EI_sb, p.m_sb, self.l)
             dk[self.sl_3] = self.omega_sb ** 2
             dc[self.sl_3] = 2 * p.xi_sb * self.omega_sb
@@ -238,7 +300,9 @@ class TrackModel:
         self._lu_cache: dict[float, tuple] = {}
         self._cond_cache: dict[float, "_Condensed"] = {}
         self._zone_cache: dict = {}
+        self._modes_cache: dict[bytes, np.ndarray] = {}
         self._static_lu = None
+        self._static_solver: "_Condensed | None" = None
         self._gravity_fields: dict | None = None
 
     # ------------------------------------------------------------------ matrices
@@ -267,8 +331,20 @@ class TrackModel:
         P = np.asarray(P, float)
         active = P != 0.0
         if np.any(active):
-            f[self.sl_r] = sine_modes(np.asarray(x, float)[active], self.K, self.p.m_r, self.l).T @ P[active]
+            f[self.sl_r] = self._modes_cached(np.asarray(x, float)[active]).T @ P[active]
         return f
+
+    def _modes_cached(self, x: np.ndarray) -> np.ndarray:
+        """sine_modes at the load positions x, from a small cache: the implicit coupling steps
+        from the same positions again after a rollback, and a step's end positions are the next
+        step's start (the values are those of sine_modes, bit for bit)."""
+        key = x.tobytes()
+        Y = self._modes_cache.get(key)
+        if Y is None:
+            if len(self._modes_cache) >= 8:
+                self._modes_cache.pop(next(iter(self._modes_cache)))
+            Y = self._modes_cache[key] = sine_modes(x, self.K, self.p.m_r, self.l)
+        return Y
 
     def check_loads(self, x: np.ndarray, P: np.ndarray, names=None) -> None:
         """ValueError for a non-zero load outside [0, l] or a non-finite x or P."""
@@ -292,6 +368,14 @@ class TrackModel:
     def static_state(self, f: np.ndarray) -> TrackState:
         """Static equilibrium K u = f, zero velocity and acceleration (f may be (n, m): m
         right-hand sides, u then (n, m))."""
+        if self._static_solver is None:
+            self._static_solver = _Condensed(self, 0.0, 0.0, 1.0)
+        u = self._static_solver.solve(np.asarray(f, float))
+        z = np.zeros_like(u)
+        return TrackState(u, z.copy(), z.copy())
+
+    def static_state_reference(self, f: np.ndarray) -> TrackState:
+        """:meth:`static_state` by a dense LU of K (the straightforward path, kept as its oracle)."""
         if self._static_lu is None:
             self._static_lu = sla.lu_factor(self.stiffness_matrix())
         u = sla.lu_solve(self._static_lu, f)
@@ -326,13 +410,13 @@ class TrackModel:
     def _layer3_at(self, w: np.ndarray) -> np.ndarray:
         """Layer-3 displacement(s) W_i at the sleepers; w is (n,) or (n, m)."""
         w3 = w[self.sl_3]
-        return self.psi @ w3 if self.asphalt else w3
+        return self.psi_op.dot(w3) if self.asphalt else w3
 
     def generalised_element_force(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """G^T (k_e G u + c_e G v) computed block by block (N x K products, no sparse G) [N]."""
         p = self.p
         uv = np.column_stack([u, v])
-        rail = self.phi @ uv[self.sl_r]
+        rail = self.phi_op.dot(uv[self.sl_r])
         zs, zb = uv[self.sl_s], uv[self.sl_b]
         w = self._layer3_at(uv)
         F_pad = (rail - zs) @ np.array([p.K_p, p.C_p])
@@ -341,14 +425,14 @@ class TrackModel:
         F_3 = (zb - w) @ np.array([self.k3, self.c3])
         F_g = w @ np.array([p.K_g, p.C_g])
         g = np.empty(self.n)
-        g[self.sl_r] = self.phi.T @ F_pad
+        g[self.sl_r] = self.phi_op.tdot(F_pad)
         g[self.sl_s] = F_bal - F_pad
         gb = F_3 - F_bal
         gb[:-1] += F_sh
         gb[1:] -= F_sh
         g[self.sl_b] = gb
         g3 = F_g - F_3
-        g[self.sl_3] = self.psi.T @ g3 if self.asphalt else g3
+        g[self.sl_3] = self.psi_op.tdot(g3) if self.asphalt else g3
         return g
 
     def _condensed(self, h: float) -> "_Condensed":
@@ -356,7 +440,7 @@ class TrackModel:
         if c is None:
             if len(self._cond_cache) > 4:
                 self._cond_cache.clear()
-            c = self._cond_cache[h] = _Condensed(self, h)
+            c = self._cond_cache[h] = _Condensed(self, 1.0, 0.5 * h, 0.25 * h * h)
         return c
 
     def step(self, s: TrackState, h: float, f1: np.ndarray) -> TrackState:
@@ -393,13 +477,13 @@ class TrackModel:
         zv = self._zone_cache.get(key)
         if zv is None:
             zi = np.asarray(zone)
-            zv = (zi, np.ascontiguousarray(self.phi[zi]), np.ascontiguousarray(self.psi[zi]) if self.asphalt else None)
+            zv = (zi, self.phi_op.rows(zi), self.psi_op.rows(zi) if self.asphalt else None)
             self._zone_cache = {key: zv}
         zi, phi_z, psi_z = zv
-        rail = phi_z @ np.column_stack([s.u[self.sl_r], s.a[self.sl_r]])
+        rail = phi_z.dot(np.column_stack([s.u[self.sl_r], s.a[self.sl_r]]))
         w3 = s.u[self.sl_3], s.v[self.sl_3], s.a[self.sl_3]
         if self.asphalt:
-            lay = psi_z @ np.column_stack(w3)
+            lay = psi_z.dot(np.column_stack(w3))
         else:
             lay = np.column_stack([w[zi] for w in w3])
         zs, zb = s.u[self.sl_s], s.u[self.sl_b]
@@ -411,7 +495,7 @@ class TrackModel:
 
     def rail_modes_at(self, x: np.ndarray) -> np.ndarray:
         """Rail mode shapes at positions x [m], shape (len(x), K)."""
-        return sine_modes(np.atleast_1d(np.asarray(x, float)), self.K, self.p.m_r, self.l)
+        return self._modes_cached(np.atleast_1d(np.asarray(x, float))).copy()
 
     def rail_mode_slopes_at(self, x: np.ndarray) -> np.ndarray:
         """dY_k/dx at positions x [m], shape (len(x), K) [kg^-0.5 m^-1]."""
@@ -571,34 +655,34 @@ class TrackModel:
 
 
 class _Condensed:
-    """Solver of (M + h/2 C + h^2/4 K) a = r by static condensation.
+    """Solver of (c_m M + c_c C + c_k K) a = r by static condensation: the Newmark iteration
+    matrix (1, h/2, h^2/4) or the stiffness alone (0, 0, 1: the static solve); r (n,) or (n, m).
 
-    With e_x = h/2 C_x + h^2/4 K_x per element type, the blocks are
-      S_rr = D_r + e_p Phi'Phi (K x K),  S_rs = -e_p Phi',  S_ss = (M_s + e_p + e_b) I,
-      S_sb = -e_b I,  S_bb = (M_b + e_b + e_3) I + e_w L (chain Laplacian),
-      S_b3 = -e_3 Psi' (or -e_3 I),  S_33 = D_3 + (e_3 + e_g) Psi'Psi (or (M_oc + e_3 + e_g) I).
+    With e_x = c_c C_x + c_k K_x per element type, the blocks are
+      S_rr = D_r + e_p Phi'Phi (K x K),  S_rs = -e_p Phi',  S_ss = (c_m M_s + e_p + e_b) I,
+      S_sb = -e_b I,  S_bb = (c_m M_b + e_b + e_3) I + e_w L (chain Laplacian),
+      S_b3 = -e_3 Psi' (or -e_3 I),  S_33 = D_3 + (e_3 + e_g) Psi'Psi (or (c_m M_oc + e_3 + e_g) I).
     Eliminating the rail and layer-3 unknowns, a_r = S_rr^-1 (r_r + e_p Phi' a_s) and
     a_3 = S_33^-1 (r_3 + e_3 Psi' a_b), leaves a dense symmetric positive definite 2N x 2N
     system in (a_s, a_b), Cholesky-factorised once per step size.
     """
 
-    def __init__(self, m: TrackModel, h: float):
+    def __init__(self, m: TrackModel, c_m: float, al: float, be: float):
         p, N = m.p, m.N
-        al, be = 0.5 * h, 0.25 * h * h
         e_p = al * p.C_p + be * p.K_p
         e_b = al * p.C_b + be * p.K_b
         e_w = al * p.C_w + be * p.K_w
         e_3 = al * m.c3 + be * m.k3
         e_g = al * p.C_g + be * p.K_g
-        diag = m.mass + al * m.dc + be * m.dk
+        diag = c_m * m.mass + al * m.dc + be * m.dk
         phi = m.phi
         S_rr = np.diag(diag[m.sl_r]) + e_p * (phi.T @ phi)
         Sinv_r = sla.cho_solve(sla.cho_factor(S_rr), np.eye(m.K))
         W_r = Sinv_r @ phi.T                                       # K x N
         self.Sinv_r = _sparsified(Sinv_r)
-        T = np.diag(np.full(N, p.M_s + e_p + e_b)) - e_p * e_p * (phi @ W_r)
+        T = np.diag(np.full(N, c_m * p.M_s + e_p + e_b)) - e_p * e_p * (phi @ W_r)
         L = np.diag(np.r_[1.0, np.full(N - 2, 2.0), 1.0]) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1)
-        B = np.diag(np.full(N, p.M_b + e_b + e_3)) + e_w * L
+        B = np.diag(np.full(N, c_m * p.M_b + e_b + e_3)) + e_w * L
         if m.asphalt:
             psi = m.psi
             S_33 = np.diag(diag[m.sl_3]) + (e_3 + e_g) * (psi.T @ psi)
@@ -607,7 +691,7 @@ class _Condensed:
             self.Sinv_3 = _sparsified(Sinv_3)
         else:
             self.Sinv_3 = None
-            self.d3 = 1.0 / (p.M_oc + e_3 + e_g)
+            self.d3 = 1.0 / (c_m * p.M_oc + e_3 + e_g)
             B -= np.diag(np.full(N, e_3 * e_3 * self.d3))
         A = np.block([[T, -e_b * np.eye(N)], [-e_b * np.eye(N), B]])
         self.cho_c, self.cho_lower = sla.cho_factor(A)
@@ -618,18 +702,18 @@ class _Condensed:
         w_r = self.Sinv_r @ r[m.sl_r]
         if m.asphalt:
             w_3 = self.Sinv_3 @ r[m.sl_3]
-            top3 = m.psi @ w_3
+            top3 = m.psi_op.dot(w_3)
         else:
             w_3 = self.d3 * r[m.sl_3]
             top3 = w_3
-        rhs = np.concatenate([r[m.sl_s] + self.e_p * (m.phi @ w_r), r[m.sl_b] + self.e_3 * top3])
+        rhs = np.concatenate([r[m.sl_s] + self.e_p * m.phi_op.dot(w_r), r[m.sl_b] + self.e_3 * top3])
         ab, info = _potrs(self.cho_c, rhs, lower=self.cho_lower)
-        a = np.empty(m.n)
+        a = np.empty((m.n,) + r.shape[1:])
         a[m.sl_s] = ab[:N]
         a[m.sl_b] = ab[N:]
-        a[m.sl_r] = w_r + self.e_p * (self.Sinv_r @ (m.phi.T @ ab[:N]))
+        a[m.sl_r] = w_r + self.e_p * (self.Sinv_r @ m.phi_op.tdot(ab[:N]))
         if m.asphalt:
-            a[m.sl_3] = w_3 + self.e_3 * (self.Sinv_3 @ (m.psi.T @ ab[N:]))
+            a[m.sl_3] = w_3 + self.e_3 * (self.Sinv_3 @ m.psi_op.tdot(ab[N:]))
         else:
             a[m.sl_3] = w_3 + self.e_3 * self.d3 * ab[N:]
         return a

@@ -229,3 +229,28 @@ def test_condensed_step_equals_the_dense_reference_step(layer):
     np.testing.assert_allclose(s1.a, s2.a, rtol=0, atol=1e-11 * np.abs(s2.a).max())
     ref = m.apply_K(s1.u) + m.apply_C(s1.v)
     np.testing.assert_allclose(m.internal_force(s1.u, s1.v), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("layer", [LAYER_LUMPED, LAYER_ASPHALT])
+def test_condensed_static_solve_equals_the_dense_lu(layer):
+    # static condensation with the stiffness alone, several right-hand sides at once
+    m = TrackModel(TrackParameters(layer=layer, n_sleepers=30, n_modes_rail=123, n_modes_subballast=20))
+    f = np.column_stack([m.load_vector([7.0, 9.1], [45e3, 47e3]), m.self_weight_load(), m.beam_weight_load()])
+    ref = m.static_state_reference(f).u
+    np.testing.assert_allclose(m.static_state(f).u, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("K", [7, 30, 61, 127])
+def test_folded_sleeper_modes_equal_the_dense_products(K):
+    # Phi X and Phi' y through the alias fold (K > N, modes up to 4N + 7: both signs) or dense
+    m = TrackModel(TrackParameters(n_sleepers=30, n_modes_rail=K, n_modes_subballast=K))
+    op = m.phi_op
+    assert (op.fold is not None) == (K > 30)
+    rng = np.random.default_rng(2)
+    X, y = rng.normal(size=(K, 2)), rng.normal(size=(30, 3))
+    tol = 1e-13 * np.abs(m.phi).max()
+    np.testing.assert_allclose(op.dot(X), m.phi @ X, rtol=0, atol=tol * 10)
+    np.testing.assert_allclose(op.dot(X[:, 0]), m.phi @ X[:, 0], rtol=0, atol=tol * 10)
+    np.testing.assert_allclose(op.tdot(y), m.phi.T @ y, rtol=0, atol=tol * 10)
+    zone = np.arange(5, 17)
+    np.testing.assert_allclose(op.rows(zone).dot(X), m.phi[zone] @ X, rtol=0, atol=tol * 10)
