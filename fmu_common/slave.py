@@ -125,6 +125,12 @@ class SafeSlave(Fmi2Slave):
             else:
                 kw["setter"] = lambda v, n=s.name: self._set_value(n, v)
             self.register_variable(_CLS[s.type](s.name, start=s.start, **kw))
+        # value reference -> name of the Real variables, for the batched fast paths of
+        # fmi2SetReal (settable ones) and fmi2GetReal (all); anything else takes pythonfmu's path
+        reals = {vr: v.name for vr, v in self.vars.items() if isinstance(v, _CLS["Real"])}
+        self._real_names = reals
+        self._settable_real_names = {vr: n for vr, n in reals.items()
+                                     if self.spec_by_name[n].causality != "output"}
 
     # ------------------------------------------------------------------ subclass API
     @staticmethod
@@ -177,7 +183,9 @@ class SafeSlave(Fmi2Slave):
     # ------------------------------------------------------------------ FMI entry points
     def set_real(self, vrs, values):
         try:  # fast path: one batch; on any error redo value by value to report each one
-            Fmi2Slave.set_real(self, vrs, values)
+            names, setv = self._settable_real_names, self._set_value
+            for vr, value in zip(vrs, values):
+                setv(names[vr], value)
         except Exception:  # noqa: BLE001
             for vr, value in zip(vrs, values):
                 self._guard("fmi2SetReal", super().set_real, [vr], [value])
@@ -194,6 +202,11 @@ class SafeSlave(Fmi2Slave):
         self.error("fmi2SetString: this FMU has no String variables")
 
     def get_real(self, vrs):
+        try:  # fast path; an unknown or non-Real reference takes pythonfmu's path (its error)
+            names, v = self._real_names, self.values
+            return [float(v[names[vr]]) for vr in vrs]
+        except Exception:  # noqa: BLE001
+            pass
         ok, out = self._guard("fmi2GetReal", super().get_real, vrs)
         return out if ok else [math.nan] * len(vrs)
 
