@@ -301,7 +301,7 @@ class SyntheticProfile(Profile):
 
         grid_x = lo + self._dx * np.arange(n_points)
         grid_x[-1] = hi
-        z, dz = self._harmonic_sum(grid_x, derivative=True)
+        z, dz = self._grid_sum(lo, self._dx, n_points)
         self._grid_x = grid_x
         self._grid_z = z
         for arr in (self._grid_x, self._grid_z):
@@ -413,6 +413,22 @@ class SyntheticProfile(Profile):
             np.sin(arg, out=arg)
             z[sl] = arg @ self._amp
         return (z, dz) if derivative else z
+
+    def _grid_sum(self, lo: float, dx: float, n_points: int):
+        """The harmonic sum and its derivative on the grid x_i = lo + i dx, i < n_points, by
+        chunks: exp(i (Omega (x_c + m dx) + phi)) = exp(i (Omega x_c + phi)) exp(i Omega m dx)
+        with the second factor computed once (no sin/cos per grid point; same values as
+        :meth:`_harmonic_sum` to round-off)."""
+        rows = max(1, min(n_points, _CHUNK_ELEMENTS // (2 * self._omega.size)))
+        base = np.exp(1j * np.multiply.outer(dx * np.arange(rows), self._omega))   # rows x H
+        a_omega = self._amp * self._omega
+        z, dz = np.empty(n_points), np.empty(n_points)
+        for start in range(0, n_points, rows):
+            n = min(rows, n_points - start)
+            e = base[:n] * np.exp(1j * (self._omega * (lo + start * dx) + self._phase))
+            z[start:start + n] = e.imag @ self._amp
+            dz[start:start + n] = e.real @ a_omega
+        return z, dz
 
     def evaluate_direct(self, x) -> np.ndarray:
         """Direct (chunked) harmonic sum at x [m], no interpolation and no range check."""
