@@ -144,6 +144,7 @@ class CoupledFmus:
         self.static_forces = np.zeros(n)
         self.speed = 0.0
         self.current: Interface | None = None
+        self._z0_last = None  # (profile, x_w, profile(x_w)) of the last read
         #: what the run should report about its FMUs (built from other sources than the checkout)
         self.warnings = [w for w in (staleness(vehicle_path), staleness(track_path)) if w]
 
@@ -200,7 +201,15 @@ class CoupledFmus:
         z_w, v_w, x_w = wo[0::3], wo[1::3], wo[2::3]
         self.track.set(self.ch_lx, x_w)  # rail read at the wheels' new positions
         rail = self.track.get(self.ch_rail)
-        return Interface(z_w, v_w, x_w, rail[0::2], rail[1::2], self.profile(x_w))
+        return Interface(z_w, v_w, x_w, rail[0::2], rail[1::2], self._irregularity(x_w))
+
+    def _irregularity(self, x_w: np.ndarray) -> np.ndarray:
+        """profile(x_w) [m]; the last positions' values again when the wheels are where they
+        were (a step repeated after a rollback ends at the same positions)."""
+        last = self._z0_last
+        if last is None or last[0] is not self.profile or not np.array_equal(last[1], x_w):
+            last = self._z0_last = (self.profile, x_w.copy(), self.profile(x_w))
+        return last[2].copy()
 
     def forces(self, itf: Interface) -> np.ndarray:
         return self.contact.force_from_penetration(itf.delta)
