@@ -33,8 +33,6 @@ import math
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-import scipy.linalg as sla
-import scipy.sparse as sp
 
 from fmu_common.memory import available_memory, format_bytes
 from fmu_track.constants import LAYER_KEYS, SLEEPER_SPACING
@@ -269,29 +267,18 @@ class TrackModel:
             self.omega_sb = modal_frequencies(n3, p.EI_sb, p.m_sb, self.l)
             dk[self.sl_3] = self.omega_sb ** 2
             dc[self.sl_3] = 2 * p.xi_sb * self.omega_sb
-            w_map = sp.csr_matrix(np.hstack([np.zeros((N, K + 2 * N)), self.psi]))
             k3, c3 = p.K_sb, p.C_sb
         else:
             self.psi = None
             mass[self.sl_3] = p.M_oc
-            w_map = sp.hstack([sp.csr_matrix((N, K + 2 * N)), sp.identity(N)]).tocsr()
             k3, c3 = p.K_oc, p.C_oc
         self.mass, self.dk, self.dc = mass, dk, dc
 
-        eye = sp.identity(N, format="csr")
-        zero = sp.csr_matrix((N, N))
-        rail_at = sp.hstack([sp.csr_matrix(self.phi), zero, zero, sp.csr_matrix((N, n3))]).tocsr()
-        sleeper = sp.hstack([sp.csr_matrix((N, K)), eye, zero, sp.csr_matrix((N, n3))]).tocsr()
-        ballast = sp.hstack([sp.csr_matrix((N, K)), zero, eye, sp.csr_matrix((N, n3))]).tocsr()
-        diff = sp.diags([np.ones(N - 1), -np.ones(N - 1)], [0, 1], shape=(N - 1, N), format="csr")
-        self.map_rail, self.map_sleeper, self.map_ballast, self.map_layer3 = rail_at, sleeper, ballast, w_map
-        blocks = [rail_at - sleeper, sleeper - ballast, diff @ ballast, ballast - w_map, w_map]
         kc = [p.K_p, p.K_b, p.K_w, k3, p.K_g]
         cc = [p.C_p, p.C_b, p.C_w, c3, p.C_g]
         sizes = [N, N, N - 1, N, N]
         self.k3, self.c3 = k3, c3
-        self.G = sp.vstack(blocks).tocsr()                                  # elements x n
-        self.GT = self.G.T.tocsr()
+        self._sparse_maps: dict | None = None
         self.kc = np.concatenate([np.full(s, k) for s, k in zip(sizes, kc)])
         self.cc = np.concatenate([np.full(s, c) for s, c in zip(sizes, cc)])
         offs = np.cumsum([0] + sizes)
@@ -304,6 +291,38 @@ class TrackModel:
         self._static_lu = None
         self._static_solver: "_Condensed | None" = None
         self._gravity_fields: dict | None = None
+
+    # ------------------------------------------------------------------ sparse maps (lazy)
+    def _maps(self) -> dict:
+        """The sparse maps (scipy.sparse, imported on first use: the time-stepping path does
+        not need them): ``map_rail``, ``map_sleeper``, ``map_ballast``, ``map_layer3`` (N x n,
+        the layer values at the sleepers) and the connection matrix ``G`` (elements x n), ``GT``."""
+        if self._sparse_maps is None:
+            import scipy.sparse as sp
+
+            N, K, n3 = self.N, self.K, self.n3
+            if self.asphalt:
+                w_map = sp.csr_matrix(np.hstack([np.zeros((N, K + 2 * N)), self.psi]))
+            else:
+                w_map = sp.hstack([sp.csr_matrix((N, K + 2 * N)), sp.identity(N)]).tocsr()
+            eye = sp.identity(N, format="csr")
+            zero = sp.csr_matrix((N, N))
+            rail_at = sp.hstack([sp.csr_matrix(self.phi), zero, zero, sp.csr_matrix((N, n3))]).tocsr()
+            sleeper = sp.hstack([sp.csr_matrix((N, K)), eye, zero, sp.csr_matrix((N, n3))]).tocsr()
+            ballast = sp.hstack([sp.csr_matrix((N, K)), zero, eye, sp.csr_matrix((N, n3))]).tocsr()
+            diff = sp.diags([np.ones(N - 1), -np.ones(N - 1)], [0, 1], shape=(N - 1, N), format="csr")
+            blocks = [rail_at - sleeper, sleeper - ballast, diff @ ballast, ballast - w_map, w_map]
+            G = sp.vstack(blocks).tocsr()
+            self._sparse_maps = {"map_rail": rail_at, "map_sleeper": sleeper, "map_ballast": ballast,
+                                 "map_layer3": w_map, "G": G, "GT": G.T.tocsr()}
+        return self._sparse_maps
+
+    map_rail = property(lambda self: self._maps()["map_rail"])
+    map_sleeper = property(lambda self: self._maps()["map_sleeper"])
+    map_ballast = property(lambda self: self._maps()["map_ballast"])
+    map_layer3 = property(lambda self: self._maps()["map_layer3"])
+    G = property(lambda self: self._maps()["G"])
+    GT = property(lambda self: self._maps()["GT"])
 
     # ------------------------------------------------------------------ matrices
     def stiffness_matrix(self) -> np.ndarray:
@@ -376,6 +395,8 @@ class TrackModel:
 
     def static_state_reference(self, f: np.ndarray) -> TrackState:
         """:meth:`static_state` by a dense LU of K (the straightforward path, kept as its oracle)."""
+        import scipy.linalg as sla
+
         if self._static_lu is None:
             self._static_lu = sla.lu_factor(self.stiffness_matrix())
         u = sla.lu_solve(self._static_lu, f)
@@ -386,6 +407,8 @@ class TrackModel:
         return (f - self.internal_force(u, v)) / self.mass
 
     def _lu(self, h: float):
+        import scipy.linalg as sla
+
         lu = self._lu_cache.get(h)
         if lu is None:
             Gd = self.G.toarray()
@@ -403,6 +426,8 @@ class TrackModel:
         up = s.u + h * s.v + 0.25 * h * h * s.a
         vp = s.v + 0.5 * h * s.a
         rhs = f1 - self.dc * vp - self.dk * up - self.GT @ (self.cc * (self.G @ vp) + self.kc * (self.G @ up))
+        import scipy.linalg as sla
+
         a1 = sla.lu_solve(self._lu(h), rhs, check_finite=False)
         return TrackState(up + 0.25 * h * h * a1, vp + 0.5 * h * a1, a1)
 
@@ -468,7 +493,7 @@ class TrackModel:
 
     def layer_values(self, w: np.ndarray) -> np.ndarray:
         """(4, N): rail at sleepers, sleeper, ballast, layer 3 for a DOF vector w."""
-        return np.vstack([self.map_rail @ w, self.map_sleeper @ w, self.map_ballast @ w, self.map_layer3 @ w])
+        return np.vstack([self.phi_op.dot(w[self.sl_r]), w[self.sl_s], w[self.sl_b], self._layer3_at(w)])
 
     def zone_values(self, s: TrackState, zone: np.ndarray):
         """Displacement (4, nz) and acceleration (4, nz) of rail, sleeper, ballast, layer 3, and
@@ -677,7 +702,7 @@ class _Condensed:
         diag = c_m * m.mass + al * m.dc + be * m.dk
         phi = m.phi
         S_rr = np.diag(diag[m.sl_r]) + e_p * (phi.T @ phi)
-        Sinv_r = sla.cho_solve(sla.cho_factor(S_rr), np.eye(m.K))
+        Sinv_r = _spd_inverse(S_rr)
         W_r = Sinv_r @ phi.T                                       # K x N
         self.Sinv_r = _sparsified(Sinv_r)
         T = np.diag(np.full(N, c_m * p.M_s + e_p + e_b)) - e_p * e_p * (phi @ W_r)
@@ -686,7 +711,7 @@ class _Condensed:
         if m.asphalt:
             psi = m.psi
             S_33 = np.diag(diag[m.sl_3]) + (e_3 + e_g) * (psi.T @ psi)
-            Sinv_3 = sla.cho_solve(sla.cho_factor(S_33), np.eye(m.n3))
+            Sinv_3 = _spd_inverse(S_33)
             B -= e_3 * e_3 * (psi @ (Sinv_3 @ psi.T))
             self.Sinv_3 = _sparsified(Sinv_3)
         else:
@@ -694,7 +719,7 @@ class _Condensed:
             self.d3 = 1.0 / (c_m * p.M_oc + e_3 + e_g)
             B -= np.diag(np.full(N, e_3 * e_3 * self.d3))
         A = np.block([[T, -e_b * np.eye(N)], [-e_b * np.eye(N), B]])
-        self.cho_c, self.cho_lower = sla.cho_factor(A)
+        self.A_inv = _spd_inverse(A)
         self.m, self.e_p, self.e_3 = m, e_p, e_3
 
     def solve(self, r: np.ndarray) -> np.ndarray:
@@ -707,7 +732,7 @@ class _Condensed:
             w_3 = self.d3 * r[m.sl_3]
             top3 = w_3
         rhs = np.concatenate([r[m.sl_s] + self.e_p * m.phi_op.dot(w_r), r[m.sl_b] + self.e_3 * top3])
-        ab, info = _potrs(self.cho_c, rhs, lower=self.cho_lower)
+        ab = self.A_inv @ rhs
         a = np.empty((m.n,) + r.shape[1:])
         a[m.sl_s] = ab[:N]
         a[m.sl_b] = ab[N:]
@@ -719,7 +744,39 @@ class _Condensed:
         return a
 
 
-_potrs = sla.get_lapack_funcs("potrs", dtype=np.float64)
+def _spd_inverse(S: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric positive definite matrix through its Cholesky factor L
+    (S^-1 = L^-T L^-1; numpy.linalg.cholesky raises LinAlgError when S is not positive definite)."""
+    L_inv = np.linalg.inv(np.linalg.cholesky(S))
+    return L_inv.T @ L_inv
+
+
+class _RowSparse:
+    """A matrix with few non-zeros per row as (row, slot) tables of columns and values (an
+    ELL layout); ``M @ x`` for x (n,) or (n, m) with numpy gathers only."""
+
+    def __init__(self, dense: np.ndarray, keep: np.ndarray):
+        counts = keep.sum(axis=1)
+        w = max(1, int(counts.max()))
+        self.shape = dense.shape
+        self.cols = np.zeros((dense.shape[0], w), dtype=np.intp)
+        self.vals = np.zeros((dense.shape[0], w))
+        r, c = np.nonzero(keep)
+        slot = np.arange(r.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        self.cols[r, slot] = c
+        self.vals[r, slot] = dense[r, c]
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        g = x[self.cols]
+        if x.ndim == 1:
+            return np.einsum("ij,ij->i", self.vals, g)
+        return np.einsum("ij,ijk->ik", self.vals, g)
+
+    def toarray(self) -> np.ndarray:
+        out = np.zeros(self.shape)
+        np.add.at(out, (np.repeat(np.arange(self.shape[0]), self.cols.shape[1]), self.cols.ravel()),
+                  self.vals.ravel())
+        return out
 
 
 def _sparsified(inv: np.ndarray):
@@ -732,7 +789,7 @@ def _sparsified(inv: np.ndarray):
     keep = np.abs(inv) > tol
     if keep.mean() > 0.25:
         return inv
-    return sp.csr_matrix(np.where(keep, inv, 0.0))
+    return _RowSparse(inv, keep)
 
 
 @dataclass
