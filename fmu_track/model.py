@@ -182,9 +182,11 @@ class SleeperModes:
         rep = np.where(m <= N, m, 2 * N - m)             # 0: a zero column
         phi0 = np.ascontiguousarray(phi[:, :N])
         cols = np.flatnonzero(rep > 0)
-        F = np.zeros((N, K))
-        F[rep[cols] - 1, cols] = sign[cols]
-        if not np.allclose(phi0 @ F, phi, rtol=0.0, atol=1e-12 * float(np.abs(phi).max())):
+        # the sampled sines themselves carry the rounding of their arguments (up to K pi)
+        tol = 64 * np.finfo(float).eps * K * math.pi * float(np.abs(phi).max())
+        zero = np.setdiff1d(np.arange(K), cols)
+        if not (np.allclose(phi0[:, rep[cols] - 1] * sign[cols], phi[:, cols], rtol=0.0, atol=tol)
+                and np.allclose(phi[:, zero], 0.0, rtol=0.0, atol=tol)):
             return
         # F X = sums of the signed rows of X per alias class (every class 1..N is present: K > N)
         order = cols[np.argsort(rep[cols], kind="stable")]
@@ -700,20 +702,13 @@ class _Condensed:
         e_3 = al * m.c3 + be * m.k3
         e_g = al * p.C_g + be * p.K_g
         diag = c_m * m.mass + al * m.dc + be * m.dk
-        phi = m.phi
-        S_rr = np.diag(diag[m.sl_r]) + e_p * (phi.T @ phi)
-        Sinv_r = _spd_inverse(S_rr)
-        W_r = Sinv_r @ phi.T                                       # K x N
-        self.Sinv_r = _sparsified(Sinv_r)
-        T = np.diag(np.full(N, c_m * p.M_s + e_p + e_b)) - e_p * e_p * (phi @ W_r)
+        self.Sinv_r, P_r = _modal_block(m.phi_op, diag[m.sl_r], e_p)
+        T = np.diag(np.full(N, c_m * p.M_s + e_p + e_b)) - e_p * e_p * P_r
         L = np.diag(np.r_[1.0, np.full(N - 2, 2.0), 1.0]) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1)
         B = np.diag(np.full(N, c_m * p.M_b + e_b + e_3)) + e_w * L
         if m.asphalt:
-            psi = m.psi
-            S_33 = np.diag(diag[m.sl_3]) + (e_3 + e_g) * (psi.T @ psi)
-            Sinv_3 = _spd_inverse(S_33)
-            B -= e_3 * e_3 * (psi @ (Sinv_3 @ psi.T))
-            self.Sinv_3 = _sparsified(Sinv_3)
+            self.Sinv_3, P_3 = _modal_block(m.psi_op, diag[m.sl_3], e_3 + e_g)
+            B -= e_3 * e_3 * P_3
         else:
             self.Sinv_3 = None
             self.d3 = 1.0 / (c_m * p.M_oc + e_3 + e_g)
@@ -744,6 +739,51 @@ class _Condensed:
         return a
 
 
+def _modal_block(op: SleeperModes, D: np.ndarray, e: float):
+    """(D + e Phi'Phi)^-1 as an operator (K x K) and Phi (D + e Phi'Phi)^-1 Phi' (N x N), for
+    the modes ``op`` at the sleepers and the diagonal D (K,).
+
+    With the alias fold Phi = Phi0 F and Phi0'Phi0 = diag(d0) (the sampled sines are orthogonal
+    over the sleepers: checked), Phi'Phi = F' diag(d0) F couples only the modes of one alias
+    class c (a few modes), where it is d0_c s s' (s: their +-1 signs): the matrix is block
+    diagonal by class, each block D_c + e d0_c s s' inverted on its own (one batched inverse),
+    and F (..)^-1 F' = diag(s' B_c^-1 s), so Phi (..)^-1 Phi' = Phi0 diag(.) Phi0': O(K) and
+    O(N^3) instead of O(K^3). Without the fold (or if Phi0'Phi0 is not diagonal) the dense inverse."""
+    if op.fold is not None:
+        g0 = op.phi0.T @ op.phi0
+        d0 = np.diag(g0).copy()
+        if np.abs(g0 - np.diag(d0)).max() <= 1e-12 * d0.max():
+            K, N = D.size, d0.size
+            cols, sg, cls = op.unfold                   # non-zero columns, their signs and classes
+            members = [[] for _ in range(N)]
+            for k, c in zip(cols.tolist(), cls.tolist()):
+                members[c].append(k)
+            w = max(len(mm) for mm in members)
+            idx = np.full((N, w), -1)
+            for c, mm in enumerate(members):
+                idx[c, :len(mm)] = mm
+            real = idx >= 0
+            sign_k = np.zeros(K)
+            sign_k[cols] = sg
+            sgn = np.where(real, sign_k[idx], 0.0)
+            Dm = np.where(real, D[idx], 1.0)                # padding: identity rows
+            blocks = (e * d0)[:, None, None] * sgn[:, :, None] * sgn[:, None, :]
+            blocks[:, np.arange(w), np.arange(w)] += Dm
+            inv = np.linalg.inv(blocks)
+            g = np.einsum("ci,cij,cj->c", sgn, inv, sgn)
+            tab_c = np.tile(np.arange(K)[:, None], (1, w))  # padding: own column, value 0
+            tab_v = np.zeros((K, w))
+            tab_v[:, 0] = 1.0 / D                           # zero columns (k = 0 mod 2N): 1/D only
+            C, I = np.nonzero(real)
+            rows = idx[C, I]
+            tab_c[rows] = np.where(real[C], idx[C], rows[:, None])
+            tab_v[rows] = np.where(real[C], inv[C, I], 0.0)
+            return _RowSparse.from_tables((K, K), tab_c, tab_v), (op.phi0 * g) @ op.phi0.T
+    phi = op.dense
+    inv = _spd_inverse(np.diag(D) + e * (phi.T @ phi))
+    return _sparsified(inv), phi @ (inv @ phi.T)
+
+
 def _spd_inverse(S: np.ndarray) -> np.ndarray:
     """Inverse of a symmetric positive definite matrix through its Cholesky factor L
     (S^-1 = L^-T L^-1; numpy.linalg.cholesky raises LinAlgError when S is not positive definite)."""
@@ -766,11 +806,19 @@ class _RowSparse:
         self.cols[r, slot] = c
         self.vals[r, slot] = dense[r, c]
 
+    @classmethod
+    def from_tables(cls, shape, cols: np.ndarray, vals: np.ndarray) -> "_RowSparse":
+        out = cls.__new__(cls)
+        out.shape, out.cols, out.vals = shape, cols, vals
+        return out
+
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
-        g = x[self.cols]
         if x.ndim == 1:
-            return np.einsum("ij,ij->i", self.vals, g)
-        return np.einsum("ij,ijk->ik", self.vals, g)
+            return np.einsum("ij,ij->i", self.vals, x[self.cols])
+        out = self.vals[:, 0, None] * x[self.cols[:, 0]]  # slot by slot: no (n, w, m) temporary
+        for j in range(1, self.cols.shape[1]):
+            out += self.vals[:, j, None] * x[self.cols[:, j]]
+        return out
 
     def toarray(self) -> np.ndarray:
         out = np.zeros(self.shape)
