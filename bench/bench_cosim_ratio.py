@@ -7,12 +7,14 @@ communication step against the track length (a 1 km track included).
   step both solve the same discrete equations (bench/bench_equal_accuracy.py: equal error),
   so this is the ratio at equal accuracy. Medians of ``--repeat``; the headline values of
   both are printed (their relative difference).
-- ``length``: co-simulation of the first ``--end-time`` seconds (default 0.1 s) on tracks of
-  N = 160 and ``--lengths`` sleepers (default 160, 640, 1540 = 1 km at d = 0.65 m; K = K~ = 4N):
-  set-up time (FMU loading, factorisations, static start) and wall time per communication
-  step, with the growth exponent of the per-step cost.
+- ``length``: co-simulation on tracks of
+  ``--lengths`` sleepers (default 160, 640, 1540 = 1 km at d = 0.65 m; K = K~ = 4N), run for
+  ``--end-time`` (default 0.05 s) and 6 times that: set-up (FMU loading and checks), start (initialisation: static
+  solve, factorisations, constant outputs; the run's wall time minus its steps) and the wall
+  time per communication step (the difference of the two runs over their step counts), with
+  the growth exponent of the per-step cost.
 
-Usage: python bench/bench_cosim_ratio.py [--repeat 3] [--lengths 160 640 1540] [--end-time 0.1]
+Usage: python bench/bench_cosim_ratio.py [--repeat 3] [--lengths 160 640 1540] [--end-time 0.05]
 Prints a table and a final JSON line.
 """
 from __future__ import annotations
@@ -34,7 +36,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--lengths", type=int, nargs="*", default=[160, 640, 1540])
-    ap.add_argument("--end-time", type=float, default=0.1)
+    ap.add_argument("--end-time", type=float, default=0.05)
     args = ap.parse_args(argv)
     fmus = ensure_fmus()
     sc = default_scenario(fmus)
@@ -55,17 +57,22 @@ def main(argv=None) -> dict:
     print(f"co-simulation {statistics.median(co):.2f} s, monolithic {statistics.median(mono):.2f} s: "
           f"ratio {ratio:.2f}; headline differences {', '.join(f'{k} {v:.1e}' for k, v in err.items())}")
     rows = []
-    print(f"{'N':>6}{'length [m]':>12}{'set-up [s]':>12}{'per step [ms]':>15}")
+    print(f"{'N':>6}{'length [m]':>12}{'set-up [s]':>12}{'start [s]':>11}{'per step [ms]':>15}")
     for N in args.lengths:
-        s2 = sc.with_(track_parameters={"n_sleepers": N}, end_time=args.end_time)
-        with Timer() as t:
-            r = run(s2)
-        steps = round(r.summary["simulated_time"] / h)
-        per = r.summary["wall_time"] / max(1, steps)
-        setup = t.s - r.summary["wall_time"]
+        walls = []
+        for T in (args.end_time, 6 * args.end_time):
+            s2 = sc.with_(track_parameters={"n_sleepers": N}, end_time=T)
+            with Timer() as t:
+                r = run(s2)
+            walls.append((t.s - r.summary["wall_time"], r.summary["wall_time"],
+                          round(r.summary["simulated_time"] / h)))
+        (setup, w1, n1), (_, w2, n2) = walls
+        per = (w2 - w1) / (n2 - n1)  # the start (static solve, factorisations, constant outputs) cancels
+        start = w1 - per * n1
         length = N * 0.65
-        rows.append({"N": N, "length": length, "setup": setup, "per_step": per, "status": r.summary["status"]})
-        print(f"{N:>6}{length:>12.0f}{setup:>12.2f}{per * 1e3:>15.3f}")
+        rows.append({"N": N, "length": length, "setup": setup, "start": start, "per_step": per,
+                     "status": r.summary["status"]})
+        print(f"{N:>6}{length:>12.0f}{setup:>12.2f}{start:>11.2f}{per * 1e3:>15.3f}")
     if len(rows) >= 2:
         a, b = rows[0], rows[-1]
         expo = math.log(b["per_step"] / a["per_step"]) / math.log(b["N"] / a["N"])
