@@ -33,8 +33,6 @@ import math
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-import scipy.linalg as sla
-import scipy.sparse as sp
 
 from fmu_common.memory import available_memory, format_bytes
 from fmu_track.constants import LAYER_KEYS, SLEEPER_SPACING
@@ -161,6 +159,68 @@ def modal_frequencies(n_modes: int, EI: float, m: float, length: float) -> np.nd
     return (k * math.pi / length) ** 2 * math.sqrt(EI / m)
 
 
+class SleeperModes:
+    """Mode shapes sampled at the sleepers, Phi (N x K), applied as Phi = Phi0 F.
+
+    With sleepers at x_i = (i - 1/2) d and l = N d, sin(k pi x_i / l) is periodic in k with
+    period 4N, with sin((2N - j) th_i) = sin(j th_i) and sin((2N + j) th_i) = -sin(j th_i): every
+    column k of Phi is +-1 times one of the columns 1..N (or zero, k = 0 mod 2N). Phi0 holds
+    those N columns (N x N) and F (N x K, one +-1 per column) folds the K modal coordinates onto
+    them, so Phi X and Phi' y cost N^2 + K instead of N K. Falls back to the dense Phi when the
+    columns do not alias that way (checked to round-off) or K <= N."""
+
+    def __init__(self, phi: np.ndarray):
+        N, K = phi.shape
+        self.dense = phi
+        self.fold = None
+        if K <= N:
+            return
+        k = np.arange(1, K + 1)
+        m = k % (4 * N)
+        sign = np.where(m > 2 * N, -1.0, 1.0)
+        m = np.where(m > 2 * N, m - 2 * N, m)
+        rep = np.where(m <= N, m, 2 * N - m)             # 0: a zero column
+        phi0 = np.ascontiguousarray(phi[:, :N])
+        cols = np.flatnonzero(rep > 0)
+        # the sampled sines themselves carry the rounding of their arguments (up to K pi)
+        tol = 64 * np.finfo(float).eps * K * math.pi * float(np.abs(phi).max())
+        zero = np.setdiff1d(np.arange(K), cols)
+        if not (np.allclose(phi0[:, rep[cols] - 1] * sign[cols], phi[:, cols], rtol=0.0, atol=tol)
+                and np.allclose(phi[:, zero], 0.0, rtol=0.0, atol=tol)):
+            return
+        # F X = sums of the signed rows of X per alias class (every class 1..N is present: K > N)
+        order = cols[np.argsort(rep[cols], kind="stable")]
+        self.phi0, self.K = phi0, K
+        self.fold = (order, sign[order], np.searchsorted(rep[order], np.arange(1, N + 1)))
+        self.unfold = (cols, sign[cols], rep[cols] - 1)
+
+    def dot(self, X: np.ndarray) -> np.ndarray:
+        """Phi X for X of shape (K,) or (K, m)."""
+        if self.fold is None:
+            return self.dense @ X
+        order, sg, starts = self.fold
+        Xs = X[order] * (sg if X.ndim == 1 else sg[:, None])
+        return self.phi0 @ np.add.reduceat(Xs, starts, axis=0)
+
+    def tdot(self, y: np.ndarray) -> np.ndarray:
+        """Phi' y for y of shape (N,) or (N, m)."""
+        if self.fold is None:
+            return self.dense.T @ y
+        cols, sg, rep = self.unfold
+        z = self.phi0.T @ y
+        out = np.zeros((self.K,) + z.shape[1:])
+        out[cols] = z[rep] * (sg if z.ndim == 1 else sg[:, None])
+        return out
+
+    def rows(self, idx) -> "SleeperModes":
+        """The modes at the sleepers ``idx`` only (rows of Phi)."""
+        out = SleeperModes.__new__(SleeperModes)
+        out.dense, out.fold = np.ascontiguousarray(self.dense[idx]), self.fold
+        if self.fold is not None:
+            out.phi0, out.K, out.unfold = np.ascontiguousarray(self.phi0[idx]), self.K, self.unfold
+        return out
+
+
 @dataclass
 class TrackState:
     """Dynamic state: displacement u, velocity v, acceleration a (all length n)."""
@@ -184,6 +244,7 @@ class TrackModel:
         self.l = p.length
         self.x_sleepers = (np.arange(1, N + 1) - 0.5) * p.d
         self.phi = sine_modes(self.x_sleepers, K, p.m_r, self.l)            # N x K
+        self.phi_op = SleeperModes(self.phi)
         self.omega_r = modal_frequencies(K, p.EI_r, p.m_r, self.l)
         asphalt = p.layer == LAYER_ASPHALT
         self.asphalt = asphalt
@@ -204,32 +265,22 @@ class TrackModel:
         dc[self.sl_r] = 2 * p.xi_r * self.omega_r
         if asphalt:
             self.psi = sine_modes(self.x_sleepers, n3, p.m_sb, self.l)      # N x K~
+            self.psi_op = SleeperModes(self.psi)
             self.omega_sb = modal_frequencies(n3, p.EI_sb, p.m_sb, self.l)
             dk[self.sl_3] = self.omega_sb ** 2
             dc[self.sl_3] = 2 * p.xi_sb * self.omega_sb
-            w_map = sp.csr_matrix(np.hstack([np.zeros((N, K + 2 * N)), self.psi]))
             k3, c3 = p.K_sb, p.C_sb
         else:
             self.psi = None
             mass[self.sl_3] = p.M_oc
-            w_map = sp.hstack([sp.csr_matrix((N, K + 2 * N)), sp.identity(N)]).tocsr()
             k3, c3 = p.K_oc, p.C_oc
         self.mass, self.dk, self.dc = mass, dk, dc
 
-        eye = sp.identity(N, format="csr")
-        zero = sp.csr_matrix((N, N))
-        rail_at = sp.hstack([sp.csr_matrix(self.phi), zero, zero, sp.csr_matrix((N, n3))]).tocsr()
-        sleeper = sp.hstack([sp.csr_matrix((N, K)), eye, zero, sp.csr_matrix((N, n3))]).tocsr()
-        ballast = sp.hstack([sp.csr_matrix((N, K)), zero, eye, sp.csr_matrix((N, n3))]).tocsr()
-        diff = sp.diags([np.ones(N - 1), -np.ones(N - 1)], [0, 1], shape=(N - 1, N), format="csr")
-        self.map_rail, self.map_sleeper, self.map_ballast, self.map_layer3 = rail_at, sleeper, ballast, w_map
-        blocks = [rail_at - sleeper, sleeper - ballast, diff @ ballast, ballast - w_map, w_map]
         kc = [p.K_p, p.K_b, p.K_w, k3, p.K_g]
         cc = [p.C_p, p.C_b, p.C_w, c3, p.C_g]
         sizes = [N, N, N - 1, N, N]
         self.k3, self.c3 = k3, c3
-        self.G = sp.vstack(blocks).tocsr()                                  # elements x n
-        self.GT = self.G.T.tocsr()
+        self._sparse_maps: dict | None = None
         self.kc = np.concatenate([np.full(s, k) for s, k in zip(sizes, kc)])
         self.cc = np.concatenate([np.full(s, c) for s, c in zip(sizes, cc)])
         offs = np.cumsum([0] + sizes)
@@ -238,8 +289,42 @@ class TrackModel:
         self._lu_cache: dict[float, tuple] = {}
         self._cond_cache: dict[float, "_Condensed"] = {}
         self._zone_cache: dict = {}
+        self._modes_cache: dict[bytes, np.ndarray] = {}
         self._static_lu = None
+        self._static_solver: "_Condensed | None" = None
         self._gravity_fields: dict | None = None
+
+    # ------------------------------------------------------------------ sparse maps (lazy)
+    def _maps(self) -> dict:
+        """The sparse maps (scipy.sparse, imported on first use: the time-stepping path does
+        not need them): ``map_rail``, ``map_sleeper``, ``map_ballast``, ``map_layer3`` (N x n,
+        the layer values at the sleepers) and the connection matrix ``G`` (elements x n), ``GT``."""
+        if self._sparse_maps is None:
+            import scipy.sparse as sp
+
+            N, K, n3 = self.N, self.K, self.n3
+            if self.asphalt:
+                w_map = sp.csr_matrix(np.hstack([np.zeros((N, K + 2 * N)), self.psi]))
+            else:
+                w_map = sp.hstack([sp.csr_matrix((N, K + 2 * N)), sp.identity(N)]).tocsr()
+            eye = sp.identity(N, format="csr")
+            zero = sp.csr_matrix((N, N))
+            rail_at = sp.hstack([sp.csr_matrix(self.phi), zero, zero, sp.csr_matrix((N, n3))]).tocsr()
+            sleeper = sp.hstack([sp.csr_matrix((N, K)), eye, zero, sp.csr_matrix((N, n3))]).tocsr()
+            ballast = sp.hstack([sp.csr_matrix((N, K)), zero, eye, sp.csr_matrix((N, n3))]).tocsr()
+            diff = sp.diags([np.ones(N - 1), -np.ones(N - 1)], [0, 1], shape=(N - 1, N), format="csr")
+            blocks = [rail_at - sleeper, sleeper - ballast, diff @ ballast, ballast - w_map, w_map]
+            G = sp.vstack(blocks).tocsr()
+            self._sparse_maps = {"map_rail": rail_at, "map_sleeper": sleeper, "map_ballast": ballast,
+                                 "map_layer3": w_map, "G": G, "GT": G.T.tocsr()}
+        return self._sparse_maps
+
+    map_rail = property(lambda self: self._maps()["map_rail"])
+    map_sleeper = property(lambda self: self._maps()["map_sleeper"])
+    map_ballast = property(lambda self: self._maps()["map_ballast"])
+    map_layer3 = property(lambda self: self._maps()["map_layer3"])
+    G = property(lambda self: self._maps()["G"])
+    GT = property(lambda self: self._maps()["GT"])
 
     # ------------------------------------------------------------------ matrices
     def stiffness_matrix(self) -> np.ndarray:
@@ -267,8 +352,20 @@ class TrackModel:
         P = np.asarray(P, float)
         active = P != 0.0
         if np.any(active):
-            f[self.sl_r] = sine_modes(np.asarray(x, float)[active], self.K, self.p.m_r, self.l).T @ P[active]
+            f[self.sl_r] = self._modes_cached(np.asarray(x, float)[active]).T @ P[active]
         return f
+
+    def _modes_cached(self, x: np.ndarray) -> np.ndarray:
+        """sine_modes at the load positions x, from a small cache: the implicit coupling steps
+        from the same positions again after a rollback, and a step's end positions are the next
+        step's start (the values are those of sine_modes, bit for bit)."""
+        key = x.tobytes()
+        Y = self._modes_cache.get(key)
+        if Y is None:
+            if len(self._modes_cache) >= 8:
+                self._modes_cache.pop(next(iter(self._modes_cache)))
+            Y = self._modes_cache[key] = sine_modes(x, self.K, self.p.m_r, self.l)
+        return Y
 
     def check_loads(self, x: np.ndarray, P: np.ndarray, names=None) -> None:
         """ValueError for a non-zero load outside [0, l] or a non-finite x or P."""
@@ -292,6 +389,16 @@ class TrackModel:
     def static_state(self, f: np.ndarray) -> TrackState:
         """Static equilibrium K u = f, zero velocity and acceleration (f may be (n, m): m
         right-hand sides, u then (n, m))."""
+        if self._static_solver is None:
+            self._static_solver = _Condensed(self, 0.0, 0.0, 1.0)
+        u = self._static_solver.solve(np.asarray(f, float))
+        z = np.zeros_like(u)
+        return TrackState(u, z.copy(), z.copy())
+
+    def static_state_reference(self, f: np.ndarray) -> TrackState:
+        """:meth:`static_state` by a dense LU of K (the straightforward path, kept as its oracle)."""
+        import scipy.linalg as sla
+
         if self._static_lu is None:
             self._static_lu = sla.lu_factor(self.stiffness_matrix())
         u = sla.lu_solve(self._static_lu, f)
@@ -302,6 +409,8 @@ class TrackModel:
         return (f - self.internal_force(u, v)) / self.mass
 
     def _lu(self, h: float):
+        import scipy.linalg as sla
+
         lu = self._lu_cache.get(h)
         if lu is None:
             Gd = self.G.toarray()
@@ -319,6 +428,8 @@ class TrackModel:
         up = s.u + h * s.v + 0.25 * h * h * s.a
         vp = s.v + 0.5 * h * s.a
         rhs = f1 - self.dc * vp - self.dk * up - self.GT @ (self.cc * (self.G @ vp) + self.kc * (self.G @ up))
+        import scipy.linalg as sla
+
         a1 = sla.lu_solve(self._lu(h), rhs, check_finite=False)
         return TrackState(up + 0.25 * h * h * a1, vp + 0.5 * h * a1, a1)
 
@@ -326,13 +437,13 @@ class TrackModel:
     def _layer3_at(self, w: np.ndarray) -> np.ndarray:
         """Layer-3 displacement(s) W_i at the sleepers; w is (n,) or (n, m)."""
         w3 = w[self.sl_3]
-        return self.psi @ w3 if self.asphalt else w3
+        return self.psi_op.dot(w3) if self.asphalt else w3
 
     def generalised_element_force(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """G^T (k_e G u + c_e G v) computed block by block (N x K products, no sparse G) [N]."""
         p = self.p
         uv = np.column_stack([u, v])
-        rail = self.phi @ uv[self.sl_r]
+        rail = self.phi_op.dot(uv[self.sl_r])
         zs, zb = uv[self.sl_s], uv[self.sl_b]
         w = self._layer3_at(uv)
         F_pad = (rail - zs) @ np.array([p.K_p, p.C_p])
@@ -341,14 +452,14 @@ class TrackModel:
         F_3 = (zb - w) @ np.array([self.k3, self.c3])
         F_g = w @ np.array([p.K_g, p.C_g])
         g = np.empty(self.n)
-        g[self.sl_r] = self.phi.T @ F_pad
+        g[self.sl_r] = self.phi_op.tdot(F_pad)
         g[self.sl_s] = F_bal - F_pad
         gb = F_3 - F_bal
         gb[:-1] += F_sh
         gb[1:] -= F_sh
         g[self.sl_b] = gb
         g3 = F_g - F_3
-        g[self.sl_3] = self.psi.T @ g3 if self.asphalt else g3
+        g[self.sl_3] = self.psi_op.tdot(g3) if self.asphalt else g3
         return g
 
     def _condensed(self, h: float) -> "_Condensed":
@@ -356,7 +467,7 @@ class TrackModel:
         if c is None:
             if len(self._cond_cache) > 4:
                 self._cond_cache.clear()
-            c = self._cond_cache[h] = _Condensed(self, h)
+            c = self._cond_cache[h] = _Condensed(self, 1.0, 0.5 * h, 0.25 * h * h)
         return c
 
     def step(self, s: TrackState, h: float, f1: np.ndarray) -> TrackState:
@@ -384,7 +495,7 @@ class TrackModel:
 
     def layer_values(self, w: np.ndarray) -> np.ndarray:
         """(4, N): rail at sleepers, sleeper, ballast, layer 3 for a DOF vector w."""
-        return np.vstack([self.map_rail @ w, self.map_sleeper @ w, self.map_ballast @ w, self.map_layer3 @ w])
+        return np.vstack([self.phi_op.dot(w[self.sl_r]), w[self.sl_s], w[self.sl_b], self._layer3_at(w)])
 
     def zone_values(self, s: TrackState, zone: np.ndarray):
         """Displacement (4, nz) and acceleration (4, nz) of rail, sleeper, ballast, layer 3, and
@@ -393,13 +504,13 @@ class TrackModel:
         zv = self._zone_cache.get(key)
         if zv is None:
             zi = np.asarray(zone)
-            zv = (zi, np.ascontiguousarray(self.phi[zi]), np.ascontiguousarray(self.psi[zi]) if self.asphalt else None)
+            zv = (zi, self.phi_op.rows(zi), self.psi_op.rows(zi) if self.asphalt else None)
             self._zone_cache = {key: zv}
         zi, phi_z, psi_z = zv
-        rail = phi_z @ np.column_stack([s.u[self.sl_r], s.a[self.sl_r]])
+        rail = phi_z.dot(np.column_stack([s.u[self.sl_r], s.a[self.sl_r]]))
         w3 = s.u[self.sl_3], s.v[self.sl_3], s.a[self.sl_3]
         if self.asphalt:
-            lay = psi_z @ np.column_stack(w3)
+            lay = psi_z.dot(np.column_stack(w3))
         else:
             lay = np.column_stack([w[zi] for w in w3])
         zs, zb = s.u[self.sl_s], s.u[self.sl_b]
@@ -411,7 +522,7 @@ class TrackModel:
 
     def rail_modes_at(self, x: np.ndarray) -> np.ndarray:
         """Rail mode shapes at positions x [m], shape (len(x), K)."""
-        return sine_modes(np.atleast_1d(np.asarray(x, float)), self.K, self.p.m_r, self.l)
+        return self._modes_cached(np.atleast_1d(np.asarray(x, float))).copy()
 
     def rail_mode_slopes_at(self, x: np.ndarray) -> np.ndarray:
         """dY_k/dx at positions x [m], shape (len(x), K) [kg^-0.5 m^-1]."""
@@ -571,46 +682,39 @@ class TrackModel:
 
 
 class _Condensed:
-    """Solver of (M + h/2 C + h^2/4 K) a = r by static condensation.
+    """Solver of (c_m M + c_c C + c_k K) a = r by static condensation: the Newmark iteration
+    matrix (1, h/2, h^2/4) or the stiffness alone (0, 0, 1: the static solve); r (n,) or (n, m).
 
-    With e_x = h/2 C_x + h^2/4 K_x per element type, the blocks are
-      S_rr = D_r + e_p Phi'Phi (K x K),  S_rs = -e_p Phi',  S_ss = (M_s + e_p + e_b) I,
-      S_sb = -e_b I,  S_bb = (M_b + e_b + e_3) I + e_w L (chain Laplacian),
-      S_b3 = -e_3 Psi' (or -e_3 I),  S_33 = D_3 + (e_3 + e_g) Psi'Psi (or (M_oc + e_3 + e_g) I).
+    With e_x = c_c C_x + c_k K_x per element type, the blocks are
+      S_rr = D_r + e_p Phi'Phi (K x K),  S_rs = -e_p Phi',  S_ss = (c_m M_s + e_p + e_b) I,
+      S_sb = -e_b I,  S_bb = (c_m M_b + e_b + e_3) I + e_w L (chain Laplacian),
+      S_b3 = -e_3 Psi' (or -e_3 I),  S_33 = D_3 + (e_3 + e_g) Psi'Psi (or (c_m M_oc + e_3 + e_g) I).
     Eliminating the rail and layer-3 unknowns, a_r = S_rr^-1 (r_r + e_p Phi' a_s) and
     a_3 = S_33^-1 (r_3 + e_3 Psi' a_b), leaves a dense symmetric positive definite 2N x 2N
     system in (a_s, a_b), Cholesky-factorised once per step size.
     """
 
-    def __init__(self, m: TrackModel, h: float):
+    def __init__(self, m: TrackModel, c_m: float, al: float, be: float):
         p, N = m.p, m.N
-        al, be = 0.5 * h, 0.25 * h * h
         e_p = al * p.C_p + be * p.K_p
         e_b = al * p.C_b + be * p.K_b
         e_w = al * p.C_w + be * p.K_w
         e_3 = al * m.c3 + be * m.k3
         e_g = al * p.C_g + be * p.K_g
-        diag = m.mass + al * m.dc + be * m.dk
-        phi = m.phi
-        S_rr = np.diag(diag[m.sl_r]) + e_p * (phi.T @ phi)
-        Sinv_r = sla.cho_solve(sla.cho_factor(S_rr), np.eye(m.K))
-        W_r = Sinv_r @ phi.T                                       # K x N
-        self.Sinv_r = _sparsified(Sinv_r)
-        T = np.diag(np.full(N, p.M_s + e_p + e_b)) - e_p * e_p * (phi @ W_r)
+        diag = c_m * m.mass + al * m.dc + be * m.dk
+        self.Sinv_r, P_r = _modal_block(m.phi_op, diag[m.sl_r], e_p)
+        T = np.diag(np.full(N, c_m * p.M_s + e_p + e_b)) - e_p * e_p * P_r
         L = np.diag(np.r_[1.0, np.full(N - 2, 2.0), 1.0]) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1)
-        B = np.diag(np.full(N, p.M_b + e_b + e_3)) + e_w * L
+        B = np.diag(np.full(N, c_m * p.M_b + e_b + e_3)) + e_w * L
         if m.asphalt:
-            psi = m.psi
-            S_33 = np.diag(diag[m.sl_3]) + (e_3 + e_g) * (psi.T @ psi)
-            Sinv_3 = sla.cho_solve(sla.cho_factor(S_33), np.eye(m.n3))
-            B -= e_3 * e_3 * (psi @ (Sinv_3 @ psi.T))
-            self.Sinv_3 = _sparsified(Sinv_3)
+            self.Sinv_3, P_3 = _modal_block(m.psi_op, diag[m.sl_3], e_3 + e_g)
+            B -= e_3 * e_3 * P_3
         else:
             self.Sinv_3 = None
-            self.d3 = 1.0 / (p.M_oc + e_3 + e_g)
+            self.d3 = 1.0 / (c_m * p.M_oc + e_3 + e_g)
             B -= np.diag(np.full(N, e_3 * e_3 * self.d3))
         A = np.block([[T, -e_b * np.eye(N)], [-e_b * np.eye(N), B]])
-        self.cho_c, self.cho_lower = sla.cho_factor(A)
+        self.A_inv = _spd_inverse(A)
         self.m, self.e_p, self.e_3 = m, e_p, e_3
 
     def solve(self, r: np.ndarray) -> np.ndarray:
@@ -618,24 +722,109 @@ class _Condensed:
         w_r = self.Sinv_r @ r[m.sl_r]
         if m.asphalt:
             w_3 = self.Sinv_3 @ r[m.sl_3]
-            top3 = m.psi @ w_3
+            top3 = m.psi_op.dot(w_3)
         else:
             w_3 = self.d3 * r[m.sl_3]
             top3 = w_3
-        rhs = np.concatenate([r[m.sl_s] + self.e_p * (m.phi @ w_r), r[m.sl_b] + self.e_3 * top3])
-        ab, info = _potrs(self.cho_c, rhs, lower=self.cho_lower)
-        a = np.empty(m.n)
+        rhs = np.concatenate([r[m.sl_s] + self.e_p * m.phi_op.dot(w_r), r[m.sl_b] + self.e_3 * top3])
+        ab = self.A_inv @ rhs
+        a = np.empty((m.n,) + r.shape[1:])
         a[m.sl_s] = ab[:N]
         a[m.sl_b] = ab[N:]
-        a[m.sl_r] = w_r + self.e_p * (self.Sinv_r @ (m.phi.T @ ab[:N]))
+        a[m.sl_r] = w_r + self.e_p * (self.Sinv_r @ m.phi_op.tdot(ab[:N]))
         if m.asphalt:
-            a[m.sl_3] = w_3 + self.e_3 * (self.Sinv_3 @ (m.psi.T @ ab[N:]))
+            a[m.sl_3] = w_3 + self.e_3 * (self.Sinv_3 @ m.psi_op.tdot(ab[N:]))
         else:
             a[m.sl_3] = w_3 + self.e_3 * self.d3 * ab[N:]
         return a
 
 
-_potrs = sla.get_lapack_funcs("potrs", dtype=np.float64)
+def _modal_block(op: SleeperModes, D: np.ndarray, e: float):
+    """(D + e Phi'Phi)^-1 as an operator (K x K) and Phi (D + e Phi'Phi)^-1 Phi' (N x N), for
+    the modes ``op`` at the sleepers and the diagonal D (K,).
+
+    With the alias fold Phi = Phi0 F and Phi0'Phi0 = diag(d0) (the sampled sines are orthogonal
+    over the sleepers: checked), Phi'Phi = F' diag(d0) F couples only the modes of one alias
+    class c (a few modes), where it is d0_c s s' (s: their +-1 signs): the matrix is block
+    diagonal by class, each block D_c + e d0_c s s' inverted on its own (one batched inverse),
+    and F (..)^-1 F' = diag(s' B_c^-1 s), so Phi (..)^-1 Phi' = Phi0 diag(.) Phi0': O(K) and
+    O(N^3) instead of O(K^3). Without the fold (or if Phi0'Phi0 is not diagonal) the dense inverse."""
+    if op.fold is not None:
+        g0 = op.phi0.T @ op.phi0
+        d0 = np.diag(g0).copy()
+        if np.abs(g0 - np.diag(d0)).max() <= 1e-12 * d0.max():
+            K, N = D.size, d0.size
+            cols, sg, cls = op.unfold                   # non-zero columns, their signs and classes
+            members = [[] for _ in range(N)]
+            for k, c in zip(cols.tolist(), cls.tolist()):
+                members[c].append(k)
+            w = max(len(mm) for mm in members)
+            idx = np.full((N, w), -1)
+            for c, mm in enumerate(members):
+                idx[c, :len(mm)] = mm
+            real = idx >= 0
+            sign_k = np.zeros(K)
+            sign_k[cols] = sg
+            sgn = np.where(real, sign_k[idx], 0.0)
+            Dm = np.where(real, D[idx], 1.0)                # padding: identity rows
+            blocks = (e * d0)[:, None, None] * sgn[:, :, None] * sgn[:, None, :]
+            blocks[:, np.arange(w), np.arange(w)] += Dm
+            inv = np.linalg.inv(blocks)
+            g = np.einsum("ci,cij,cj->c", sgn, inv, sgn)
+            tab_c = np.tile(np.arange(K)[:, None], (1, w))  # padding: own column, value 0
+            tab_v = np.zeros((K, w))
+            tab_v[:, 0] = 1.0 / D                           # zero columns (k = 0 mod 2N): 1/D only
+            C, I = np.nonzero(real)
+            rows = idx[C, I]
+            tab_c[rows] = np.where(real[C], idx[C], rows[:, None])
+            tab_v[rows] = np.where(real[C], inv[C, I], 0.0)
+            return _RowSparse.from_tables((K, K), tab_c, tab_v), (op.phi0 * g) @ op.phi0.T
+    phi = op.dense
+    inv = _spd_inverse(np.diag(D) + e * (phi.T @ phi))
+    return _sparsified(inv), phi @ (inv @ phi.T)
+
+
+def _spd_inverse(S: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric positive definite matrix through its Cholesky factor L
+    (S^-1 = L^-T L^-1; numpy.linalg.cholesky raises LinAlgError when S is not positive definite)."""
+    L_inv = np.linalg.inv(np.linalg.cholesky(S))
+    return L_inv.T @ L_inv
+
+
+class _RowSparse:
+    """A matrix with few non-zeros per row as (row, slot) tables of columns and values (an
+    ELL layout); ``M @ x`` for x (n,) or (n, m) with numpy gathers only."""
+
+    def __init__(self, dense: np.ndarray, keep: np.ndarray):
+        counts = keep.sum(axis=1)
+        w = max(1, int(counts.max()))
+        self.shape = dense.shape
+        self.cols = np.zeros((dense.shape[0], w), dtype=np.intp)
+        self.vals = np.zeros((dense.shape[0], w))
+        r, c = np.nonzero(keep)
+        slot = np.arange(r.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        self.cols[r, slot] = c
+        self.vals[r, slot] = dense[r, c]
+
+    @classmethod
+    def from_tables(cls, shape, cols: np.ndarray, vals: np.ndarray) -> "_RowSparse":
+        out = cls.__new__(cls)
+        out.shape, out.cols, out.vals = shape, cols, vals
+        return out
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        if x.ndim == 1:
+            return np.einsum("ij,ij->i", self.vals, x[self.cols])
+        out = self.vals[:, 0, None] * x[self.cols[:, 0]]  # slot by slot: no (n, w, m) temporary
+        for j in range(1, self.cols.shape[1]):
+            out += self.vals[:, j, None] * x[self.cols[:, j]]
+        return out
+
+    def toarray(self) -> np.ndarray:
+        out = np.zeros(self.shape)
+        np.add.at(out, (np.repeat(np.arange(self.shape[0]), self.cols.shape[1]), self.cols.ravel()),
+                  self.vals.ravel())
+        return out
 
 
 def _sparsified(inv: np.ndarray):
@@ -648,7 +837,7 @@ def _sparsified(inv: np.ndarray):
     keep = np.abs(inv) > tol
     if keep.mean() > 0.25:
         return inv
-    return sp.csr_matrix(np.where(keep, inv, 0.0))
+    return _RowSparse(inv, keep)
 
 
 @dataclass
