@@ -8,7 +8,6 @@ runs other code under one of those names. Standard library only (imported in FMU
 from __future__ import annotations
 
 import hashlib
-import os
 import sys
 from pathlib import Path
 from typing import Iterable, Mapping
