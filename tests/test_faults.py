@@ -221,16 +221,21 @@ def test_a_vehicle_that_does_not_restore_its_state_is_refused_by_the_implicit_sc
     assert ok.returncode == 0, ok.stderr
 
 
-def test_an_fmu_built_from_other_sources_is_reported(fmu_dir, tmp_path):
-    src, dst = fmu_dir / "vehicle_aln668.fmu", tmp_path / "old_vehicle.fmu"
+def _edited_copy(src: Path, dst: Path, member: str, edit) -> Path:
+    """A copy of the FMU ``src`` with the bytes of ``member`` replaced by ``edit(bytes)``."""
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
-            if item.filename == "resources/railtrack_build.json":
-                cfg = json.loads(data)
-                cfg["source_hash"] = "0" * 64
-                data = json.dumps(cfg).encode()
-            zout.writestr(item, data)
+            zout.writestr(item, edit(data) if item.filename == member else data)
+    return dst
+
+
+def test_an_fmu_built_from_other_sources_is_reported(fmu_dir, tmp_path):
+    def other_hash(data: bytes) -> bytes:
+        return json.dumps({**json.loads(data), "source_hash": "0" * 64}).encode()
+
+    dst = _edited_copy(fmu_dir / "vehicle_aln668.fmu", tmp_path / "old_vehicle.fmu",
+                       "resources/railtrack_build.json", other_hash)
     sc = _scenario(tmp_path, fmu_dir, vehicle=str(dst))
     res = _railtrack("run", "--config", sc, "--out", tmp_path / "run", "--quiet", "--end-time", "0.05")
     assert res.returncode == 0, res.stderr
@@ -414,14 +419,11 @@ def test_only_staging_folders_of_dead_processes_on_this_host_are_removed(tmp_pat
 def test_a_model_description_that_does_not_match_its_binary_is_reported(fmu_dir, tmp_path):
     from orchestrator.cosim.fmu_io import FmuLoadError, FmuSlave
 
-    src, dst = fmu_dir / "vehicle_aln668.fmu", tmp_path / "edited.fmu"
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                text = data.decode()
-                guid = text.split('guid="', 1)[1].split('"', 1)[0]
-                data = text.replace(guid, "{00000000-0000-0000-0000-000000000000}").encode()
-            zout.writestr(item, data)
+    def other_guid(data: bytes) -> bytes:
+        text = data.decode()
+        guid = text.split('guid="', 1)[1].split('"', 1)[0]
+        return text.replace(guid, "{00000000-0000-0000-0000-000000000000}").encode()
+
+    dst = _edited_copy(fmu_dir / "vehicle_aln668.fmu", tmp_path / "edited.fmu", "modelDescription.xml", other_guid)
     with pytest.raises(FmuLoadError, match="was built with GUID"):
         FmuSlave(dst, "vehicle")

@@ -257,7 +257,7 @@ class CoupledFmus:
         FMU that does not declare canGetAndSetFMUstate is not stepped."""
         problems = [f"the {role} FMU {slave.path.name} declares canGetAndSetFMUstate = false"
                     for role, slave in (("vehicle", self.vehicle), ("track", self.track))
-                    if not slave.md.coSimulation.canGetAndSetFMUstate]
+                    if not slave.can_get_set_state]
         if problems:
             return problems
         saved = self.save()
