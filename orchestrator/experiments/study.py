@@ -46,7 +46,7 @@ __all__ = [
     "ClaimResult", "paired_relative", "evaluate_claims", "irregularity_share_reading",
     "write_summary_csv", "write_runs_csv", "StudyResult",
     "READINGS", "HEADLINE_READING", "run_settings", "settings_by_run", "distinct_settings",
-    "reading_statistics", "refined_values", "numerical_errors", "decomposition", "self_weight_estimate",
+    "reading_statistics", "refined_values", "summary_metrics", "row_value", "numerical_errors", "decomposition", "self_weight_estimate",
 ]
 
 from orchestrator.cosim.coupled import TRACK_LAYERS as ELEMENTS  # noqa: E402
@@ -341,6 +341,13 @@ def run_settings(summary: dict) -> dict:
     out["fmu.track"] = eff.get("track_guid", (fm.get("track") or {}).get("guid"))
     out["fmu.vehicle"] = eff.get("vehicle_guid", (fm.get("vehicle") or {}).get("guid"))
     return {k: v for k, v in out.items() if v is not None}
+
+
+def summary_metrics(summary: dict) -> dict:
+    """The :data:`METRICS` (train-induced, SI) of a completed run's summary and its ``readings``
+    ({reading: {metric: value}}), as in a :func:`run_case` row (``row_value`` reads them)."""
+    m = _metrics(summary)
+    return {**m, "readings": _reading_metrics(summary, m)}
 
 
 def run_case(case_dict: dict) -> dict:

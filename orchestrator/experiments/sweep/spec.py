@@ -164,8 +164,8 @@ def _axis_target(key: str, where: str) -> tuple:
         return parts
     if len(parts) >= 2 and parts[0] in _SECTIONS:
         sec, sub = parts[0], parts[1]
-        if sub == "parameters" and len(parts) == 3 and parts[2] and sec in ("track", "vehicle"):
-            return parts
+        if sub == "parameters" and len(parts) >= 3 and all(parts[2:]) and sec in ("track", "vehicle"):
+            return (sec, sub, ".".join(parts[2:]))   # FMU names may have dots: body.mass
         if sub in _SECTIONS[sec] and sub != "parameters" and len(parts) == 2:
             return parts
     raise unknown_key(key, valid, where)

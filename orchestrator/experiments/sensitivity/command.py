@@ -1,0 +1,50 @@
+"""``railtrack study --sensitivity``: the options checked, the run, the summary printed."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from orchestrator.experiments.sensitivity.claims import QUANTITIES
+
+DEFAULT_OUT = Path("results/study/sensitivity")
+
+
+def settings_from_args(args):
+    """The SensitivitySettings of the command line (ValueError: one line naming the option)."""
+    from orchestrator.experiments.sensitivity.design import sensitivity_settings
+
+    if not args.sensitivity:
+        opt = "--trajectories" if args.trajectories is not None else "--factors"
+        raise ValueError(f"{opt} needs --sensitivity")
+    if args.realizations is not None:
+        raise ValueError("--realizations does not apply with --sensitivity (every point runs realisation 0; "
+                         "use --trajectories R, 2..1000)")
+    factors = None
+    if args.factors is not None:
+        factors = [f.strip() for f in args.factors.split(",") if f.strip()]
+    return sensitivity_settings(args.quick, args.trajectories, factors)
+
+
+def cmd_sensitivity(args, security_from_args) -> int:
+    from orchestrator.cosim.stop import STOP
+    from orchestrator.experiments.sensitivity.factors import factor
+    from orchestrator.experiments.sensitivity.run import run_sensitivity
+
+    try:
+        st = settings_from_args(args)
+        security = security_from_args(args)
+        res = run_sensitivity(Path(args.out) if args.out else DEFAULT_OUT, st, workers=args.workers,
+                              progress=not args.quiet, fmu_dir=Path(args.fmu_dir), security=security)
+    except (ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for q in QUANTITIES:
+        top = [s for s in res.ranking(q.key) if math.isfinite(s.mu_star)][:2]
+        txt = ", ".join(f"{factor(s.factor).symbol} (mu* {100 * s.mu_star:.2f} pp)" for s in top) or "-"
+        print(f"claim ({q.claim}), {q.reading}: most influential {txt}")
+    print(f"sensitivity: {res.status} in {res.wall_time:.1f} s on {res.workers} worker(s); report: {res.paths['report.md']}")
+    if res.status != "completed":
+        print(f"sensitivity: {res.reason}", file=sys.stderr)
+        return STOP.exit_code if STOP else 130
+    return 0

@@ -1,0 +1,263 @@
+"""Running the sensitivity: the points' runs as cases of the sweep engine, then the files.
+
+Every run of every point is one case of :func:`orchestrator.experiments.sweep.run_sweep` (Dask,
+resumable by content-based case ids, failures isolated, progress bar): runs that two points
+share (a step that moves an OCL factor leaves both asphalt runs unchanged) are one case, run
+once. ``DIR/morris/`` and ``DIR/maps/`` are the two sweep stores; a rerun skips what they hold.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from orchestrator.experiments.sensitivity.claims import QUANTITIES, READINGS, FactorStats, morris_statistics, point_quantities
+from orchestrator.experiments.sensitivity.design import Design, SensitivitySettings, grid_points, morris_design
+from orchestrator.experiments.sensitivity.factors import RUN_CASES, case_settings, factor, nominal_values
+
+__all__ = ["Evaluation", "SweepEvaluator", "SensitivityResult", "run_sensitivity", "map_pairs", "atomic_write"]
+
+_NAN = math.nan
+
+
+def atomic_write(path: Path, data: bytes | str) -> Path:
+    """Write aside, then rename into place: a file is whole or absent."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
+    os.replace(tmp, path)
+    return path
+
+
+@dataclass
+class Evaluation:
+    """What evaluating points gave: ``values`` (one {quantity key: value} per point, NaN where
+    a run is missing), ``runs`` distinct runs, ``ran`` now, ``skipped`` (done before),
+    ``failed``, ``interrupted``, wall_time [s]."""
+
+    values: list
+    runs: int = 0
+    ran: int = 0
+    skipped: int = 0
+    failed: int = 0
+    interrupted: bool = False
+    wall_time: float = 0.0
+
+
+Evaluator = Callable[[list, str], Evaluation]
+"""evaluate(points, phase) -> Evaluation; phase 'morris' or 'maps' (the store's name)."""
+
+
+class SweepEvaluator:
+    """Evaluates points by running their three runs each as sweep cases on ``executor``, in
+    the store ``out_dir/<phase>``."""
+
+    def __init__(self, settings: SensitivitySettings, fmu_dir: Path, out_dir: Path, executor, progress: bool = True):
+        self.settings, self.fmu_dir, self.out_dir = settings, Path(fmu_dir), Path(out_dir)
+        self.executor, self.progress = executor, progress
+
+    def _spec(self, entries: list[dict], phase: str):
+        from orchestrator.experiments.sweep.spec import sweep_from_dict
+
+        st = self.settings
+        base = {"scheme": "implicit",
+                "track": {"fmu": str(self.fmu_dir / "track.fmu"), "parameters": st.track_parameters()},
+                "vehicle": {"fmu": str(self.fmu_dir / "vehicle_aln668.fmu")},
+                "irregularity": {"kind": "fra", "track_class": 6, "seed": 1, "realization": 0},
+                "output": {"interval": st.output_interval, "plots": False}}
+        return sweep_from_dict({"name": f"sensitivity-{phase}", "mode": "cases", "base": base,
+                                "cases": [{k: [v] for k, v in e.items()} for e in entries],
+                                "plots": {"enabled": False}}, source=f"sensitivity {phase}")
+
+    def __call__(self, points: list, phase: str) -> Evaluation:
+        from orchestrator.experiments.sweep.plan import plan_sweep
+        from orchestrator.experiments.sweep.runner import run_sweep
+        from orchestrator.experiments.study import summary_metrics
+
+        st = self.settings
+        entries, keys = [], []
+        for p in points:
+            per = {}
+            for tc in RUN_CASES:
+                e = case_settings(p, tc, st.temperature_c, st.load_frequency_hz)
+                per[tc] = _settings_key(e)
+                entries.append(e)
+            keys.append(per)
+        spec = self._spec(entries, phase)
+        store = self.out_dir / phase
+        res = run_sweep(spec, store, executor=self.executor, progress=self.progress, plots=False)
+        plan = plan_sweep(spec)
+        ids = {_settings_key(c.settings): c.case_id for c in plan.cases}
+        status = {r["case_id"]: r.get("status") for r in res.rows}
+        rows: dict[str, dict | None] = {}
+        for cid, s in status.items():
+            rows[cid] = None
+            if s == "completed":
+                try:
+                    summary = json.loads((store / "cases" / cid / "summary.json").read_text(encoding="utf-8"))
+                    rows[cid] = {"status": "completed", **summary_metrics(summary)}
+                except (OSError, ValueError, KeyError):
+                    rows[cid] = None
+        values = [point_quantities({tc: rows.get(ids.get(k[tc])) for tc in RUN_CASES}, st.temperature_c)
+                  for k in keys]
+        return Evaluation(values, runs=len(plan.cases), ran=len(res.ran), skipped=len(res.skipped),
+                          failed=sum(1 for s in status.values() if s != "completed"),
+                          interrupted=res.interrupted or bool(res.pending), wall_time=res.wall_time)
+
+
+def _settings_key(settings: dict) -> str:
+    return json.dumps({k: (v[0] if isinstance(v, (list, tuple)) else v) for k, v in settings.items()},
+                      sort_keys=True, default=str)
+
+
+@dataclass
+class SensitivityResult:
+    """What :func:`run_sensitivity` did: settings, design, per point quantities, statistics
+    ({quantity key: [FactorStats]}), the nominal point's quantities, the maps ({pair: {...}}),
+    evaluations per phase, files, wall_time [s], status ('completed' | 'interrupted') and reason."""
+
+    out_dir: Path
+    settings: SensitivitySettings
+    design: Design
+    values: list
+    nominal: dict
+    stats: dict
+    maps: dict = field(default_factory=dict)
+    evaluations: dict = field(default_factory=dict)
+    paths: dict = field(default_factory=dict)
+    wall_time: float = _NAN
+    status: str = "completed"
+    reason: str = ""
+    workers: int = 0
+
+    def ranking(self, key: str) -> list[FactorStats]:
+        """Factors by decreasing mu* for one quantity (NaN last)."""
+        return sorted(self.stats.get(key, []), key=lambda s: -s.mu_star if math.isfinite(s.mu_star) else math.inf)
+
+    def pass_fraction(self, key: str) -> tuple[int, int]:
+        """(points where the quantity passes its band, points with a value) over the Morris sample."""
+        q = next(q for q in QUANTITIES if q.key == key)
+        vals = [v.get(key, _NAN) for v in self.values]
+        ok = [x for x in vals if math.isfinite(x)]
+        return sum(q.passes(x) for x in ok), len(ok)
+
+
+def map_pairs(result_stats: dict) -> dict[str, tuple[str, str]]:
+    """{claim: (x, y)}: the two factors of largest mu* under the paper's reading (the
+    train-induced one if that is unavailable)."""
+    out = {}
+    for q in QUANTITIES:
+        if q.claim in out:
+            continue
+        for reading in READINGS:
+            st = [s for s in result_stats.get(f"{q.claim}_{reading}", []) if math.isfinite(s.mu_star)]
+            if len(st) >= 2:
+                top = sorted(st, key=lambda s: -s.mu_star)[:2]
+                out[q.claim] = (top[0].factor, top[1].factor)
+                break
+    return out
+
+
+def run_sensitivity(out_dir, settings: SensitivitySettings, workers: int | None = None, progress: bool = True,
+                    fmu_dir=None, security=None, evaluate: Evaluator | None = None) -> SensitivityResult:
+    """Run the Morris screening and the claim maps; write every file into ``out_dir``.
+
+    workers: Dask worker processes (default: one per core); fmu_dir: folder with track.fmu and
+    vehicle_aln668.fmu (default ``build/``, built there if missing, copied to ``out_dir/fmus``);
+    security: for the local cluster; evaluate: a stand-in for the runs (tests: an analytic
+    function of the points), else the sweep engine. Ctrl-C or SIGTERM: the runs done are kept
+    (a rerun resumes), the files are written from the complete trajectories, no maps.
+    """
+    from contextlib import nullcontext
+
+    from orchestrator.cosim.stop import sigterm_as_interrupt
+    from orchestrator.experiments.sensitivity.report import write_outputs
+
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    st = settings
+    design = morris_design(st)
+    _write_design(out / "design.csv", design)
+    n_workers = 0
+    ctx = nullcontext(None)
+    if evaluate is None:
+        from orchestrator.experiments.parallel import DaskExecutor, default_workers
+        from orchestrator.experiments.study_run import _snapshot_fmus
+
+        fmus, _ = _snapshot_fmus(Path(fmu_dir) if fmu_dir is not None else Path("build"), out)
+        n_workers = int(workers) if workers is not None else default_workers()
+        if n_workers < 1:
+            raise ValueError(f"--workers: {workers!r} must be >= 1")
+        ctx = DaskExecutor(workers=n_workers, security=security)
+    res = SensitivityResult(out, st, design, [], {}, {}, workers=n_workers)
+    with sigterm_as_interrupt() as stop, ctx as ex:
+        ev = evaluate or SweepEvaluator(st, fmus, out, ex, progress)
+        try:
+            morris = ev(design.points + [nominal_values()], "morris")
+        except KeyboardInterrupt:
+            morris = Evaluation([{}] * (len(design.points) + 1), interrupted=True)
+        res.evaluations["morris"] = morris
+        res.values, res.nominal = morris.values[:-1], morris.values[-1]
+        res.stats = {q.key: morris_statistics(design.problem, design.X,
+                                              [v.get(q.key, _NAN) for v in res.values], st.bootstrap, seed=st.seed)
+                     for q in QUANTITIES}
+        if morris.interrupted or stop:
+            res.status, res.reason = "interrupted", _stopped(stop, "the Morris runs")
+        else:
+            try:
+                res.maps = _maps(ev, res)
+            except KeyboardInterrupt:
+                res.status, res.reason = "interrupted", _stopped(stop, "the map runs")
+            if any(m["interrupted"] for m in res.maps.values()):
+                res.status, res.reason = "interrupted", _stopped(stop, "the map runs")
+    res.wall_time = time.perf_counter() - t0
+    res.paths.update(write_outputs(res))
+    return res
+
+
+def _stopped(stop, what: str) -> str:
+    sig = "SIGTERM" if stop and stop.signal == "SIGTERM" else "Ctrl-C"
+    return f"interrupted ({sig}) during {what}; rerun the same command to resume"
+
+
+def _maps(ev: Evaluator, res: SensitivityResult) -> dict:
+    """One grid per distinct pair of :func:`map_pairs` (claims with the same pair share it),
+    all in one evaluation: {(x, y): {xs, ys, claims, values: {quantity key: n x n}, interrupted}}."""
+    pairs = map_pairs(res.stats)
+    grids, points = {}, []
+    for claim, pair in pairs.items():
+        if pair in grids:
+            grids[pair]["claims"].append(claim)
+            continue
+        xs, ys, pts = grid_points(factor(pair[0]), factor(pair[1]), res.settings.grid)
+        grids[pair] = {"xs": xs, "ys": ys, "claims": [claim], "start": len(points), "n": len(pts)}
+        points += pts
+    if not points:
+        return {}
+    evaluation = ev(points, "maps")
+    res.evaluations["maps"] = evaluation
+    n = res.settings.grid
+    for g in grids.values():
+        vals = evaluation.values[g.pop("start"):][:g.pop("n")]
+        g["values"] = {q.key: np.array([v.get(q.key, _NAN) for v in vals], float).reshape(n, n) for q in QUANTITIES}
+        g["interrupted"] = evaluation.interrupted
+    return grids
+
+
+def _write_design(path: Path, design: Design) -> Path:
+    k = len(design.factors)
+    lines = ["trajectory,point," + ",".join(f"{f.name} [{f.unit}]" for f in design.factors)]
+    for i, p in enumerate(design.points):
+        lines.append(f"{i // (k + 1)},{i}," + ",".join(repr(p[f.name]) for f in design.factors))
+    return atomic_write(path, "\n".join(lines) + "\n")
+
+
+def settings_json(st: SensitivitySettings) -> dict:
+    return asdict(st)
