@@ -33,6 +33,16 @@ class Quantity:
     reading: str
     low: float
     high: float
+    folded: bool = False
+
+    def margin(self, value: float) -> float:
+        """Distance to the nearest band edge [-], negative outside the band (a folded quantity
+        |Δ| has only its upper edge); NaN for NaN."""
+        if not math.isfinite(value):
+            return math.nan
+        if self.folded:
+            return self.high - value
+        return min(value - self.low, self.high - value)
 
     @property
     def key(self) -> str:
@@ -46,13 +56,13 @@ class Quantity:
         return math.isfinite(value) and self.low <= value <= self.high
 
 
-def _bands() -> dict[str, tuple[float, float]]:
-    """{claim: pass band} as the study judges it (read from its comparisons; a symmetric band
-    folded to [0, high], the band of |Δ|)."""
+def _bands() -> dict[str, tuple[float, float, bool]]:
+    """{claim: (low, high, folded)}: the pass band as the study judges it (read from its
+    comparisons); a symmetric band folded to [0, high], the band of |Δ|."""
     out = {}
     for claim in evaluate_claims({}):
         c = claim.comparisons[0]
-        out[claim.key] = (0.0, c.high) if c.low == -c.high else (c.low, c.high)
+        out[claim.key] = (0.0, c.high, True) if c.low == -c.high else (c.low, c.high, False)
     return out
 
 

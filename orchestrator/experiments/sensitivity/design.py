@@ -29,7 +29,8 @@ class SensitivitySettings:
 
     trajectories R [-]; factors: names varied (the others stay at the study's value);
     temperature_c [degC] of the two mixes (one of the study's); n_sleepers N [-] and the
-    evaluation zone (fractions of l; None: the FMU default 0.3-0.7); grid n [-] per axis of the
+    evaluation zone (fractions of l; None: the FMU default 0.3-0.7); end_time [s] (None: the
+    planned pass); n_modes: rail and sub-ballast modes (None: the scenario's 4N); grid n [-] per axis of the
     claim maps; seed of the Morris sample; output_interval [s] of the recorded series (only the
     envelopes are used: a coarse record keeps the store small); bootstrap resamples; quick:
     label only."""
@@ -42,6 +43,8 @@ class SensitivitySettings:
     zone_end_fraction: float | None = None
     grid: int = 5
     seed: int = 1
+    end_time: float | None = None
+    n_modes: int | None = None
     output_interval: float = 0.01
     bootstrap: int = 200
     load_frequency_hz: float = LOAD_FREQUENCY_HZ
@@ -67,21 +70,24 @@ class SensitivitySettings:
         for name in ("zone_start_fraction", "zone_end_fraction"):
             if getattr(self, name) is not None:
                 out[name] = getattr(self, name)
+        if self.n_modes is not None:
+            out["n_modes_rail"] = out["n_modes_subballast"] = self.n_modes
         return out
 
 
-QUICK_ZONE = (0.40, 0.50)
-"""Quick mode's evaluation zone on N = 110 (28.6-35.75 m): the front wheel enters it past the
-5 m fade-in of the irregularity; the pass is 1.43 s instead of 2.91 s (**assumption**: a
-shorter zone sees fewer irregularity peaks, so its maxima are less extreme)."""
+QUICK_N, QUICK_ZONE = 100, (0.40, 0.47)
+"""Quick mode's track and evaluation zone: N = 100 (65 m), zone 26.0-30.55 m (7 sleepers; the
+front wheel starts at 23.4 m, the irregularity fades in up to 28.4 m); the pass is 1.22 s of
+2.91 s at 25 m/s (**assumption**: a screening check; a short zone sees fewer irregularity
+peaks, so its maxima are less extreme than the study's)."""
 
 
 def sensitivity_settings(quick: bool, trajectories: int | None = None, factors=None) -> SensitivitySettings:
-    """Quick: R = 4, N = 110 with a short zone, 3 x 3 maps; default: R = 10, the study's pass
+    """Quick: R = 4, N = 100 with a short zone, 3 x 3 maps; default: R = 10, the study's pass
     (N = 160, zone 0.3-0.7 of l), 5 x 5 maps."""
     kw: dict = {} if factors is None else {"factors": tuple(factors)}
     if quick:
-        kw.update(trajectories=4, n_sleepers=110, zone_start_fraction=QUICK_ZONE[0],
+        kw.update(trajectories=4, n_sleepers=QUICK_N, zone_start_fraction=QUICK_ZONE[0],
                   zone_end_fraction=QUICK_ZONE[1], grid=3, quick=True)
     if trajectories is not None:
         kw["trajectories"] = trajectories

@@ -109,15 +109,17 @@ def _map_chart(res, pair: tuple[str, str], grid: dict, claim: str, path: Path) -
         q = _quantity(f"{claim}_{reading}")
         z = 100 * grid["values"][q.key]
         X, Y = np.meshgrid(grid["xs"], grid["ys"])
-        if np.isfinite(z).any():
-            m = ax.pcolormesh(X, Y, z, shading="gouraud", cmap="viridis")
+        ok = np.isfinite(z)
+        if ok.all() and np.nanmax(z) > np.nanmin(z):
+            m = ax.contourf(X, Y, z, levels=14, cmap="viridis")
             fig.colorbar(m, ax=ax, label="%")
-            fail = np.where(np.isfinite(z) & ((z < 100 * q.low) | (z > 100 * q.high)), 1.0, np.nan)
-            ax.contourf(X, Y, fail, levels=[0.5, 1.5], colors="none", hatches=["//"])
-            for edge in (q.low, q.high):
+            for edge in ((q.high,) if q.folded else (q.low, q.high)):
                 if np.nanmin(z) < 100 * edge < np.nanmax(z):
-                    cs = ax.contour(X, Y, z, levels=[100 * edge], colors="w", linewidths=1.5)
+                    cs = ax.contour(X, Y, z, levels=[100 * edge], colors="w", linewidths=1.8)
                     ax.clabel(cs, fmt=lambda v: f"band edge {v:g} %", fontsize=7)
+        inside = np.array([q.passes(float(v)) for v in grid["values"][q.key].ravel()]).reshape(z.shape)
+        ax.plot(X[ok & inside], Y[ok & inside], "o", mfc="w", mec="k", ms=6, label="claim holds")
+        ax.plot(X[ok & ~inside], Y[ok & ~inside], "x", color="k", ms=7, mew=2, label="claim fails")
         ax.plot([fx.nominal], [fy.nominal], "r*", ms=12, label="the study's values")
         for f, setter in ((fx, ax.set_xscale), (fy, ax.set_yscale)):
             if f.scale == "log":
@@ -128,8 +130,8 @@ def _map_chart(res, pair: tuple[str, str], grid: dict, claim: str, path: Path) -
         ax.set_title(f"{_READING_LABEL[reading]}: band [{100 * q.low:g}, {100 * q.high:g}] %, holds on "
                      f"{inside}", fontsize=9)
         ax.legend(loc="upper right", fontsize=7)
-    fig.suptitle(f"Claim ({claim}): {CLAIM_TEXT[claim][2]} (hatched: claim fails; other inputs at the study's "
-                 f"values)", fontsize=10)
+    fig.suptitle(f"Claim ({claim}): {CLAIM_TEXT[claim][2]} over a {len(grid['xs'])} x {len(grid['ys'])} grid "
+                 f"(other inputs at the study's values; white line: the pass band's edge)", fontsize=10)
     fig.tight_layout()
     out = _png(fig, path)
     plt.close(fig)
@@ -196,15 +198,9 @@ def _nominal_text(q: Quantity, v: float) -> str:
     return f"{100 * v:+.2f} % ({'PASS' if q.passes(v) else 'FAIL'})"
 
 
-def _margin(q: Quantity, v: float) -> float:
-    if not math.isfinite(v):
-        return math.nan
-    return min(v - q.low, q.high - v) if q.passes(v) else max(q.low - v, v - q.high)
-
-
 def _deciders(res, q: Quantity) -> tuple[list, float]:
     """Factors whose mu* reaches the nominal value's distance to the nearest band edge, and that distance."""
-    margin = _margin(q, res.nominal.get(q.key, math.nan))
+    margin = abs(q.margin(res.nominal.get(q.key, math.nan)))
     ranked = [s for s in res.ranking(q.key) if math.isfinite(s.mu_star)]
     if not math.isfinite(margin):
         return [], margin

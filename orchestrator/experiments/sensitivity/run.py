@@ -71,6 +71,8 @@ class SweepEvaluator:
                 "vehicle": {"fmu": str(self.fmu_dir / "vehicle_aln668.fmu")},
                 "irregularity": {"kind": "fra", "track_class": 6, "seed": 1, "realization": 0},
                 "output": {"interval": st.output_interval, "plots": False}}
+        if st.end_time is not None:
+            base["end_time"] = st.end_time
         return sweep_from_dict({"name": f"sensitivity-{phase}", "mode": "cases", "base": base,
                                 "cases": [{k: [v] for k, v in e.items()} for e in entries],
                                 "plots": {"enabled": False}}, source=f"sensitivity {phase}")
