@@ -728,6 +728,9 @@ def write_report(res, path: Path) -> Path:
     lines += _numerical_section(res)
     lines += _caveats_section(res)
     lines += _runs_section(res)
+    from orchestrator.experiments.sensitivity.report import study_report_section
+
+    lines += study_report_section(Path(path).parent / "sensitivity")   # `railtrack study --sensitivity`, if run
     path = Path(path)
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
