@@ -156,3 +156,31 @@ def test_real_pipeline_on_a_tiny_setting_writes_every_file_and_resumes(tmp_path,
     res3 = run_sensitivity(out, st, workers=2, progress=False, fmu_dir=fmu_dir)
     assert res3.evaluations["morris"].ran == 1 and res3.evaluations["morris"].skipped == morris.runs - 1
     assert (out / "sensitivity.csv").read_text(encoding="utf-8") == before
+
+
+def test_a_sweep_axis_sets_a_vehicle_parameter_whose_name_has_dots(fmu_dir):
+    from orchestrator.experiments.sweep.plan import case_scenario
+    from orchestrator.experiments.sweep.spec import sweep_from_dict
+
+    spec = sweep_from_dict({"base": {"track": {"fmu": str(fmu_dir / "track.fmu")},
+                                     "vehicle": {"fmu": str(fmu_dir / "vehicle_aln668.fmu")}},
+                            "axes": {"vehicle.parameters.body.mass": [24000.0]}})
+    sc = case_scenario(spec, {"vehicle.parameters.body.mass": 24000.0})
+    assert sc.vehicle_parameters == {"body.mass": 24000.0}
+
+
+def test_the_study_report_carries_the_section_once(tmp_path):
+    from orchestrator.experiments.sensitivity.report import BEGIN, END, study_report_section, update_study_report
+
+    sens = tmp_path / "sensitivity"
+    res = run_sensitivity(sens, SensitivitySettings(trajectories=2, factors=FACTORS[:2], grid=2, bootstrap=10),
+                          evaluate=standin)
+    section = "\n".join(study_report_section(sens))
+    assert section.startswith(BEGIN) and SECTION_TITLE in section and section.rstrip().endswith(END)
+    assert "](sensitivity/sensitivity_b.png)" in section and "](sensitivity/claim_b_map.png)" in section
+    report = tmp_path / "report.md"
+    report.write_text("# Study\n\nbody\n", encoding="utf-8")
+    update_study_report(report, res)
+    update_study_report(report, res)   # replaced, not appended twice
+    text = report.read_text(encoding="utf-8")
+    assert text.startswith("# Study\n\nbody\n") and text.count(SECTION_TITLE) == 1

@@ -118,9 +118,9 @@ def _map_chart(res, pair: tuple[str, str], grid: dict, claim: str, path: Path) -
                     cs = ax.contour(X, Y, z, levels=[100 * edge], colors="w", linewidths=1.8)
                     ax.clabel(cs, fmt=lambda v: f"band edge {v:g} %", fontsize=7)
         inside = np.array([q.passes(float(v)) for v in grid["values"][q.key].ravel()]).reshape(z.shape)
-        ax.plot(X[ok & inside], Y[ok & inside], "o", mfc="w", mec="k", ms=6, label="claim holds")
-        ax.plot(X[ok & ~inside], Y[ok & ~inside], "x", color="k", ms=7, mew=2, label="claim fails")
-        ax.plot([fx.nominal], [fy.nominal], "r*", ms=12, label="the study's values")
+        ax.plot(X[ok & inside], Y[ok & inside], "o", mfc="w", mec="k", ms=6, label="claim holds", clip_on=False)
+        ax.plot(X[ok & ~inside], Y[ok & ~inside], "x", color="k", ms=7, mew=2, label="claim fails", clip_on=False)
+        ax.plot([fx.nominal], [fy.nominal], "r*", ms=12, label="the study's values", clip_on=False)
         for f, setter in ((fx, ax.set_xscale), (fy, ax.set_yscale)):
             if f.scale == "log":
                 setter("log")
@@ -207,6 +207,11 @@ def _deciders(res, q: Quantity) -> tuple[list, float]:
     return [s for s in ranked if s.mu_star >= margin], margin
 
 
+def _sym(name: str) -> str:
+    """A factor's symbol for a markdown table cell (its | escaped)."""
+    return factor(name).symbol.replace("|", "\\|")
+
+
 def _ci(s) -> str:
     return f"{_pp(s.mu_star)} [{_pp(s.mu_star_low)}, {_pp(s.mu_star_high)}]"
 
@@ -244,12 +249,13 @@ def section_lines(res, links: bool = False, prefix: str = "") -> list[str]:
         nom = res.nominal.get(q.key, math.nan)
         n_in, n_ok = res.pass_fraction(q.key)
         top = [s for s in res.ranking(q.key) if math.isfinite(s.mu_star)][:3]
-        top_txt = "; ".join(f"{factor(s.factor).symbol} {_ci(s)}" for s in top) or "–"
+        top_txt = "; ".join(f"{_sym(s.factor)} {_ci(s)}" for s in top) or "–"
         dec, margin = _deciders(res, q)
         if not math.isfinite(margin):
             dec_txt = "–"
         elif dec:
-            dec_txt = ", ".join(factor(s.factor).symbol for s in dec)
+            dec_txt = ", ".join(_sym(s.factor) for s in dec[:5]) + (f" and {len(dec) - 5} more" if len(dec) > 5 else "")
+            dec_txt += f" (margin {_pp(margin)} pp)"
         else:
             dec_txt = f"none (margin {_pp(margin)} pp)"
         lines.append(f"| ({q.claim}) | {_READING_LABEL[q.reading]} | {_nominal_text(q, nom)} | {n_in} of {n_ok} | "
