@@ -213,13 +213,14 @@ def _add_study(subparsers) -> None:
     p.add_argument("--realizations", type=_positive_int, metavar="R",
                    help="number of irregularity realisations (default: 1 with --quick, else 5)")
     p.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes (default: os.cpu_count())")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: results/study)")
+    p.add_argument("--out", default="results/study", metavar="DIR",
+                   help="output folder (default: %(default)s; --sensitivity writes into DIR/sensitivity)")
     p.add_argument("--fmu-dir", default="build", metavar="DIR",
                    help="folder with track.fmu and vehicle_aln668.fmu, built there if missing (default: %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--sensitivity", action="store_true",
                    help="Morris screening of the claims over the uncertain inputs (docs/sensitivity.md); "
-                        "default --out results/study/sensitivity")
+                        "written into DIR/sensitivity of --out DIR")
     p.add_argument("--trajectories", type=int, metavar="R",
                    help="with --sensitivity: Morris trajectories, 2..1000 (default 10, 4 with --quick)")
     p.add_argument("--factors", metavar="A,B,...",
@@ -239,7 +240,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     try:
         security = _security_from_args(args)
-        res = run_study(Path(args.out or "results/study"), quick=args.quick, realizations=args.realizations, workers=args.workers,
+        res = run_study(Path(args.out), quick=args.quick, realizations=args.realizations, workers=args.workers,
                         progress=not args.quiet, fmu_dir=Path(args.fmu_dir), security=security)
     except (ValueError, OSError) as exc:
         print(f"error: the study could not run: {exc}", file=sys.stderr)

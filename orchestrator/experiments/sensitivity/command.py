@@ -1,4 +1,5 @@
-"""``railtrack study --sensitivity``: the options checked, the run, the summary printed."""
+"""``railtrack study --sensitivity``: the options checked, the run into ``<--out>/sensitivity``
+(next to the study's own files, whose report then carries the section), the summary printed."""
 from __future__ import annotations
 
 import math
@@ -6,9 +7,6 @@ import sys
 from pathlib import Path
 
 from orchestrator.experiments.sensitivity.claims import QUANTITIES
-
-DEFAULT_OUT = Path("results/study/sensitivity")
-
 
 def settings_from_args(args):
     """The SensitivitySettings of the command line (ValueError: one line naming the option)."""
@@ -34,7 +32,7 @@ def cmd_sensitivity(args, security_from_args) -> int:
     try:
         st = settings_from_args(args)
         security = security_from_args(args)
-        res = run_sensitivity(Path(args.out) if args.out else DEFAULT_OUT, st, workers=args.workers,
+        res = run_sensitivity(Path(args.out) / "sensitivity", st, workers=args.workers,
                               progress=not args.quiet, fmu_dir=Path(args.fmu_dir), security=security)
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
