@@ -224,7 +224,8 @@ def section_lines(res, links: bool = False, prefix: str = "") -> list[str]:
     k = len(res.design.factors)
     ev = res.evaluations.get("morris")
     mp = res.evaluations.get("maps")
-    runs = (ev.runs if ev else 0) + (mp.runs if mp else 0)
+    evs = [e for e in (ev, mp) if e is not None]
+    runs, ran, before = (sum(getattr(e, a) for e in evs) for a in ("runs", "ran", "skipped"))
     lines = [SECTION_TITLE, ""]
     if res.status != "completed":
         lines += [f"**Partial results: {res.reason}.** The statistics use the complete trajectories only.", ""]
@@ -235,8 +236,8 @@ def section_lines(res, links: bool = False, prefix: str = "") -> list[str]:
         f"{'quick mode: ' if st.quick else ''}N = {st.n_sleepers}, evaluation zone "
         f"{st.zone_start_fraction if st.zone_start_fraction is not None else 0.3:g}–"
         f"{st.zone_end_fraction if st.zone_end_fraction is not None else 0.7:g} of the track; "
-        f"{runs} distinct runs ({sum(e.failed for e in res.evaluations.values())} failed), "
-        f"{res.wall_time:.0f} s on {res.workers} worker(s). "
+        f"{runs} distinct runs ({ran} run by this call, {before} done by an earlier one, "
+        f"{sum(e.failed for e in evs)} failed), this call {res.wall_time:.0f} s on {res.workers} worker(s). "
         "μ*: mean |elementary effect| (the change of the claim's quantity, in percentage points, per whole range of the input, from "
         "steps of 2/3 of the range), [95 % bootstrap interval over the trajectories]; σ: their spread "
         "(interactions, non-linearity). Each claim's quantity is its deciding comparison at this temperature "
