@@ -198,16 +198,24 @@ class SleeperModes:
         """Phi X for X of shape (K,) or (K, m)."""
         if self.fold is None:
             return self.dense @ X
+        return self.phi0 @ self.folded(X)
+
+    def folded(self, X: np.ndarray) -> np.ndarray:
+        """F X (N,) or (N, m): the signed sums of the rows of X (K,) or (K, m) per alias class
+        (only with the fold)."""
         order, sg, starts = self.fold
         Xs = X[order] * (sg if X.ndim == 1 else sg[:, None])
-        return self.phi0 @ np.add.reduceat(Xs, starts, axis=0)
+        return np.add.reduceat(Xs, starts, axis=0)
 
     def tdot(self, y: np.ndarray) -> np.ndarray:
         """Phi' y for y of shape (N,) or (N, m)."""
         if self.fold is None:
             return self.dense.T @ y
+        return self.unfolded(self.phi0.T @ y)
+
+    def unfolded(self, z: np.ndarray) -> np.ndarray:
+        """F' z (K,) or (K, m) for z (N,) or (N, m) (only with the fold)."""
         cols, sg, rep = self.unfold
-        z = self.phi0.T @ y
         out = np.zeros((self.K,) + z.shape[1:])
         out[cols] = z[rep] * (sg if z.ndim == 1 else sg[:, None])
         return out
@@ -628,9 +636,116 @@ class TrackModel:
         ``resolution`` (default d/20) for which a load is on the track, s = 0 included.
 
         Influence lines (Maxwell-Betti): the zone quantity q = c' u with K u = f has
-        q(s) = sum_j P_j Y(x_j + s) . w_q[rail modes] with K w_q = c (K symmetric), so one
-        static solve per zone quantity (4 per zone sleeper) and one product per shift.
+        q(s) = sum_j P_j Y(x_j + s) . w_q with w_q the rail modal part of K^-1 c
+        (:meth:`_zone_rail_influence`). For the shifts with every load on the track
+        q(s_m) = norm Im(sum_k a_k w_qk exp(i k pi m dx / l)), a_k = sum_j P_j exp(i k pi x_j / l):
+        when 2 l / dx is an integer M (the default d/20 gives 40 N) and K < M / 2, that is one
+        inverse real FFT of length M per zone quantity for all those shifts (O(N^2 log N) in
+        all); the few shifts with a load off the track are direct products. Otherwise, and as
+        the oracle of this one, :meth:`quasi_static_envelope_reference` (one product per shift).
         """
+        prep = self._quasi_static_shifts(x, P, zone, resolution)
+        if prep is None:
+            return np.zeros(4), 0.0
+        x, P, zone, dx, m_idx = prep
+        M = 2.0 * self.l / dx
+        Mi = int(round(M))
+        if not (abs(M - Mi) <= 1e-9 * M and Mi % 2 == 0 and self.K < Mi // 2):
+            return self.quasi_static_envelope_reference(x, P, zone, resolution=dx)
+        th = np.arange(1, self.K + 1) * (math.pi / self.l)
+        norm = math.sqrt(2.0 / (self.p.m_r * self.l))
+        a = P[:, None] * np.exp(1j * np.outer(x, th))                # n_loads x K
+        pos = x[None, :] + dx * m_idx[:, None]                        # shifts x loads
+        on_track = (pos >= 0.0) & (pos <= self.l)
+        full = on_track.all(axis=1)
+        rows_full = np.mod(m_idx[full], Mi)                           # FFT bins of the full shifts
+        part = np.flatnonzero(~full)
+        # generalised rail load at the shifts with a load off the track (direct), n_part x K,
+        # with exp(i th_k m dx) = w^(k m mod M), w = exp(2 pi i / M)
+        roots = np.exp((2j * math.pi / Mi) * np.arange(Mi))
+        e = roots[np.mod(np.outer(m_idx[part], np.arange(1, self.K + 1)), Mi)]
+        F_part = norm * (e * (on_track[part].astype(float) @ a)).imag
+        # the FFT's half spectrum: Im(sum_k b_k w^km) = irfft(C)_m with C_k = -i M b_k / 2
+        spec = (-0.5j * Mi * norm) * a.sum(axis=0)
+        S = self._static_solver_()
+        fold = self.phi_op.fold is not None
+        V = None
+        if fold and part.size:
+            # F_part S_rr^-1 Phi' = V Phi0' with V = F_part S_rr^-1 F' (n_part x N): S_rr^-1 is
+            # block diagonal by alias class, so V sums the columns of F_part per class with the
+            # weights u = S_rr^-1 s (s: the modes' fold signs; S_rr symmetric)
+            order, sg, starts = self.phi_op.fold
+            s = np.zeros(self.K)
+            s[order] = sg
+            u = S.Sinv_r @ s
+            V = np.add.reduceat(F_part[:, order] * u[order], starts, axis=1)
+        best = []
+        for Z, W in self._zone_rail_influence(zone):                 # chunks: W = S_rr^-1 Phi' G
+            cur = np.full(W.shape[1], -np.inf)
+            if rows_full.size:
+                C = np.zeros((W.shape[1], Mi // 2 + 1), complex)
+                C[:, 1:self.K + 1] = W.T * spec
+                cur = np.fft.irfft(C, n=Mi, axis=1)[:, rows_full].max(axis=1)
+            if part.size:
+                np.maximum(cur, (V @ Z if fold else F_part @ W).max(axis=0), out=cur)
+            best.append(cur)
+        resp = np.concatenate(best).reshape(4, zone.size).max(axis=1)
+        return resp, float(self.p.K_g * resp[3])
+
+    def _static_solver_(self) -> "_Condensed":
+        if self._static_solver is None:
+            self._static_solver = _Condensed(self, 0.0, 0.0, 1.0)
+        return self._static_solver
+
+    def _quasi_static_shifts(self, x, P, zone, resolution):
+        """(x, P of the non-zero loads, zone, dx, shift indices m: s = m dx) or None (no load
+        or an empty zone); ValueError for a bad resolution."""
+        x = np.asarray(x, float).ravel()
+        P = np.asarray(P, float).ravel()
+        on = P != 0.0
+        zone = np.asarray(zone, dtype=int).ravel()
+        if not np.any(on) or zone.size == 0:
+            return None
+        x, P = x[on], P[on]
+        dx = self.p.d / 20.0 if resolution is None else float(resolution)
+        if not (math.isfinite(dx) and dx > 0):
+            raise ValueError(f"resolution = {resolution!r} m must be finite and > 0")
+        m_idx = np.arange(math.ceil((-x.max()) / dx - 1e-9), math.floor((self.l - x.min()) / dx + 1e-9) + 1)
+        return x, P, zone, dx, m_idx
+
+    def _zone_rail_influence(self, zone, chunk: int = 64):
+        """The rail modal parts w_q (K x m, by chunks of m <= ``chunk`` columns) of K^-1 c for
+        the zone quantities q = c' u: rail at the sleeper, sleeper, ballast, layer 3 (4 nz
+        columns in that order). By the static condensation (:class:`_Condensed` with
+        c_m = c_c = 0): every such w_q is S_rr^-1 Phi' g_q with an N-vector g_q, from the
+        condensed inverse A^-1 and the N x N couplings P_r = Phi S_rr^-1 Phi' (and P_3):
+        rail g = e_i + e_p^2 A_ss P_r e_i, sleeper e_p A_ss e_i, ballast e_p A_sb e_i, layer 3
+        e_p e_3 A_sb P_3 e_i (lumped: e_p e_3 d_3 A_sb e_i). The same numbers as the rail part
+        of :meth:`static_state` on those c, to round-off (tested)."""
+        S, N = self._static_solver_(), self.N
+        zone = np.asarray(zone, dtype=int).ravel()
+        A_ss, A_sb = S.A_inv[:N, :N], S.A_inv[:N, N:]
+        nz = zone.size
+        rail = S.e_p * S.e_p * (A_ss @ S.P_r[:, zone])
+        rail[zone, np.arange(nz)] += 1.0
+        if self.asphalt:
+            lay = (S.e_p * S.e_3) * (A_sb @ S.P_3[:, zone])
+        else:
+            lay = (S.e_p * S.e_3 * S.d3) * A_sb[:, zone]
+        blocks = [rail, S.e_p * A_ss[:, zone], S.e_p * A_sb[:, zone], lay]
+        G = np.hstack(blocks)                                          # N x 4 nz
+        op = self.phi_op
+        for c0 in range(0, G.shape[1], chunk):
+            g = G[:, c0:c0 + chunk]
+            if op.fold is None:
+                yield None, S.Sinv_r @ op.tdot(g)
+            else:
+                Z = op.phi0.T @ g
+                yield Z, S.Sinv_r @ op.unfolded(Z)
+
+    def quasi_static_envelope_reference(self, x, P, zone, resolution: float | None = None):
+        """:meth:`quasi_static_envelope` by one static solve per zone quantity (4 per zone
+        sleeper, :meth:`static_state`) and one product per shift (O(N^3); kept as its oracle)."""
         x = np.asarray(x, float).ravel()
         P = np.asarray(P, float).ravel()
         on = P != 0.0
@@ -703,11 +818,13 @@ class _Condensed:
         e_g = al * p.C_g + be * p.K_g
         diag = c_m * m.mass + al * m.dc + be * m.dk
         self.Sinv_r, P_r = _modal_block(m.phi_op, diag[m.sl_r], e_p)
+        self.P_r, self.P_3 = P_r, None        # Phi S_rr^-1 Phi' (N x N), and Psi S_33^-1 Psi'
         T = np.diag(np.full(N, c_m * p.M_s + e_p + e_b)) - e_p * e_p * P_r
         L = np.diag(np.r_[1.0, np.full(N - 2, 2.0), 1.0]) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1)
         B = np.diag(np.full(N, c_m * p.M_b + e_b + e_3)) + e_w * L
         if m.asphalt:
             self.Sinv_3, P_3 = _modal_block(m.psi_op, diag[m.sl_3], e_3 + e_g)
+            self.P_3 = P_3
             B -= e_3 * e_3 * P_3
         else:
             self.Sinv_3 = None

@@ -120,6 +120,32 @@ def test_quasi_static_envelope_against_dense_static_solves(layer):
     assert m.quasi_static_envelope(x, [0, 0, 0], zone)[1] == 0.0
 
 
+@pytest.mark.parametrize("layer", [LAYER_ASPHALT, LAYER_LUMPED])
+@pytest.mark.parametrize("modes", [4, 1], ids=["K=4N", "K=N"])  # with and without the alias fold
+def test_quasi_static_envelope_fft_equals_one_product_per_shift(layer, modes, monkeypatch):
+    N = 40
+    m = TrackModel(TrackParameters(n_sleepers=N, n_modes_rail=modes * N, n_modes_subballast=modes * N, layer=layer))
+    ref = m.quasi_static_envelope_reference
+    calls = []
+    monkeypatch.setattr(m, "quasi_static_envelope_reference", lambda *a, **k: calls.append(1) or ref(*a, **k))
+    groups = [([4.0, 6.45, 7.9], [45e3, 50e3, 40e3]),            # short group
+              ([1.0, 15.3, 22.1], [45e3, 0.0, 60e3]),             # longer than l/2, a zero load
+              ([13.0], [1e5]),
+              ([10.0, 13.0], [1e5, 1e5])]  # 3 m apart: each lifts the other's end sleeper, so the
+    # max at an end sleeper is reached with one load off the track (the shifts the FFT leaves out)
+    zones = [_zone(m), np.arange(N), _zone(m), np.array([0, N - 1])]
+    for (x, P), zone in zip(groups, zones):
+        for dx in (None, m.p.d / 8):
+            got_d, got_g = m.quasi_static_envelope(x, P, zone, resolution=dx)
+            want_d, want_g = ref(x, P, zone, resolution=dx)
+            assert got_d == pytest.approx(want_d, rel=1e-11, abs=0)
+            assert got_g == pytest.approx(want_g, rel=1e-11, abs=0)
+    assert not calls  # the FFT path ran
+    # a grid not commensurate with 2 l (or too coarse for the modes) takes the product per shift
+    m.quasi_static_envelope(*groups[0], zones[0], resolution=m.p.d / 7.31)
+    assert calls
+
+
 def test_quasi_static_single_load_matches_winkler_and_converges_in_resolution():
     # lumped layer without ballast shear: a rail on discrete series springs per sleeper,
     # close to a Winkler beam of modulus k = k_s / d: w_max = P beta / (2 k)
