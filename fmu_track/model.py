@@ -185,12 +185,16 @@ class SleeperModes:
         # the sampled sines themselves carry the rounding of their arguments (up to K pi)
         tol = 64 * np.finfo(float).eps * K * math.pi * float(np.abs(phi).max())
         zero = np.setdiff1d(np.arange(K), cols)
-        if not (np.allclose(phi0[:, rep[cols] - 1] * sign[cols], phi[:, cols], rtol=0.0, atol=tol)
-                and np.allclose(phi[:, zero], 0.0, rtol=0.0, atol=tol)):
+        dev = np.abs(phi[:, zero]).max() if zero.size else 0.0
+        for c0 in range(0, cols.size, 1024):                # by column blocks: no N x K temporaries
+            cc = cols[c0:c0 + 1024]
+            dev = np.maximum(dev, np.abs(phi0[:, rep[cc] - 1] * sign[cc] - phi[:, cc]).max())
+        if not dev <= tol:
             return
         # F X = sums of the signed rows of X per alias class (every class 1..N is present: K > N)
         order = cols[np.argsort(rep[cols], kind="stable")]
         self.phi0, self.K = phi0, K
+        self._gram = None
         self.fold = (order, sign[order], np.searchsorted(rep[order], np.arange(1, N + 1)))
         self.unfold = (cols, sign[cols], rep[cols] - 1)
 
@@ -219,6 +223,12 @@ class SleeperModes:
         out = np.zeros((self.K,) + z.shape[1:])
         out[cols] = z[rep] * (sg if z.ndim == 1 else sg[:, None])
         return out
+
+    def gram(self) -> np.ndarray:
+        """Phi0' Phi0 (N x N), computed once (only with the fold)."""
+        if self._gram is None:
+            self._gram = self.phi0.T @ self.phi0
+        return self._gram
 
     def rows(self, idx) -> "SleeperModes":
         """The modes at the sleepers ``idx`` only (rows of Phi)."""
@@ -830,8 +840,10 @@ class _Condensed:
             self.Sinv_3 = None
             self.d3 = 1.0 / (c_m * p.M_oc + e_3 + e_g)
             B -= np.diag(np.full(N, e_3 * e_3 * self.d3))
-        A = np.block([[T, -e_b * np.eye(N)], [-e_b * np.eye(N), B]])
-        self.A_inv = _spd_inverse(A)
+        if N >= BLOCK_INVERSE_MIN_SLEEPERS:
+            self.A_inv = _spd_block_inverse(T, e_b, B)
+        else:
+            self.A_inv = _spd_inverse(np.block([[T, -e_b * np.eye(N)], [-e_b * np.eye(N), B]]))
         self.m, self.e_p, self.e_3 = m, e_p, e_3
 
     def solve(self, r: np.ndarray) -> np.ndarray:
@@ -867,7 +879,7 @@ def _modal_block(op: SleeperModes, D: np.ndarray, e: float):
     and F (..)^-1 F' = diag(s' B_c^-1 s), so Phi (..)^-1 Phi' = Phi0 diag(.) Phi0': O(K) and
     O(N^3) instead of O(K^3). Without the fold (or if Phi0'Phi0 is not diagonal) the dense inverse."""
     if op.fold is not None:
-        g0 = op.phi0.T @ op.phi0
+        g0 = op.gram()
         d0 = np.diag(g0).copy()
         if np.abs(g0 - np.diag(d0)).max() <= 1e-12 * d0.max():
             K, N = D.size, d0.size
@@ -899,6 +911,26 @@ def _modal_block(op: SleeperModes, D: np.ndarray, e: float):
     phi = op.dense
     inv = _spd_inverse(np.diag(D) + e * (phi.T @ phi))
     return _sparsified(inv), phi @ (inv @ phi.T)
+
+
+#: from this many sleepers on, the condensed 2N x 2N inverse is taken by blocks (two N x N
+#: inverses and two products: about a quarter of the work); below it the direct inverse
+BLOCK_INVERSE_MIN_SLEEPERS = 512
+
+
+def _spd_block_inverse(T: np.ndarray, e: float, B: np.ndarray) -> np.ndarray:
+    """Inverse of the symmetric positive definite [[T, -e I], [-e I, B]] by its Schur complement
+    S = B - e^2 T^-1: [[T^-1 + e^2 T^-1 S^-1 T^-1, e T^-1 S^-1], [e S^-1 T^-1, S^-1]]."""
+    N = T.shape[0]
+    Ti = _spd_inverse(T)
+    Si = _spd_inverse(B - (e * e) * Ti)
+    Y = Ti @ Si
+    out = np.empty((2 * N, 2 * N))
+    out[:N, :N] = Ti + (e * e) * (Y @ Ti)
+    out[:N, N:] = e * Y
+    out[N:, :N] = out[:N, N:].T
+    out[N:, N:] = Si
+    return out
 
 
 def _spd_inverse(S: np.ndarray) -> np.ndarray:
