@@ -211,6 +211,46 @@ def test_missing_cases_give_na_or_partial():
     assert claims["d"].status == "PASS" and len(claims["d"].available) == 2
 
 
+def test_execute_warms_up_on_the_idle_core_and_closes_the_cluster_in_the_background(monkeypatch):
+    import threading
+
+    import orchestrator.experiments.parallel as parallel
+    from orchestrator.experiments.parallel import Outcome
+
+    events = []
+    closed = threading.Event()
+
+    class FakeExecutor:
+        def __init__(self, workers, security=None):
+            self.workers = workers
+
+        def start(self):
+            events.append("start")
+
+        def stream(self, fn, jobs):
+            class S:
+                def __enter__(s):
+                    return (events.append(f"run {j.key}") or Outcome(j.key, value=fn(*j.args)) for j in jobs)
+
+                def __exit__(s, *exc):
+                    pass
+            return S()
+
+        def close(self):
+            assert threading.current_thread() is not threading.main_thread()
+            closed.set()
+
+    monkeypatch.setattr(parallel, "DaskExecutor", FakeExecutor)
+    monkeypatch.setattr(study_run, "run_case", lambda t: {"case": t["case"], "realization": t["realization"],
+                                                          "variant": "standard", "status": "completed"})
+    tasks = [{"case": f"c{i}", "realization": 0, "variant": "standard"} for i in range(4)]
+    rows, reason, closing = study_run._execute(tasks, 2, False, tail=lambda: events.append("tail"))
+    closing.join(5)
+    assert closed.is_set() and reason == "" and len(rows) == 4
+    # the warm-up runs once, when fewer runs are left than workers: after the third of four
+    assert events == ["start", "run c0_r0", "run c1_r0", "run c2_r0", "tail", "run c3_r0"]
+
+
 # --------------------------------------------------------------------------- end to end (FMUs)
 
 

@@ -8,9 +8,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import threading
 import time
 from dataclasses import asdict
 from pathlib import Path
+from typing import Callable
 
 from orchestrator.cosim.stop import sigterm_as_interrupt, stop_on_signals
 from orchestrator.experiments.study import (
@@ -47,20 +49,28 @@ def _task_key(t: dict) -> str:
     return run_label(t["case"], t["realization"], t.get("variant", "standard"))
 
 
-def _execute(tasks: list[dict], workers: int, progress: bool, security=None) -> tuple[list[dict], str]:
+def _execute(tasks: list[dict], workers: int, progress: bool, security=None,
+             tail: Callable[[], None] | None = None) -> tuple[list[dict], str, threading.Thread | None]:
     """Run the tasks in this process (workers == 1) or on a dask.distributed LocalCluster of
     ``workers`` single-threaded processes (orchestrator.experiments.parallel, the sweep machinery; Dask
-    retries a task whose worker dies, then reports it). Returns (rows, stop_reason): on
-    Ctrl-C the pending runs are cancelled and the completed rows are returned with the reason."""
+    retries a task whose worker dies, then reports it). Returns (rows, stop_reason, closing):
+    on Ctrl-C the pending runs are cancelled and the completed rows are returned with the
+    reason; ``closing`` is the thread that closes the cluster (None in this process), started
+    when the last run is in: the caller writes the files meanwhile and joins it. ``tail`` is
+    called once, when fewer runs are left than workers (a core is idle: the caller's warm-up)."""
     from tqdm import tqdm
 
     rows: list[dict] = []
     bar = tqdm(total=len(tasks), unit="run", desc="study", disable=not progress, mininterval=1.0)
 
     def done(row):
+        nonlocal tail
         rows.append(row)
         bar.update(1)
         bar.set_postfix(failed=sum(not is_completed(r["status"]) for r in rows))
+        if tail is not None and 0 < len(tasks) - len(rows) < workers:
+            tail, warm = None, tail
+            warm()
 
     def stopped(stop) -> str:
         what = "stopped by SIGTERM" if stop.signal == "SIGTERM" else "interrupted by the user (Ctrl-C)"
@@ -73,26 +83,46 @@ def _execute(tasks: list[dict], workers: int, progress: bool, security=None) -> 
                     for t in tasks:
                         done(run_case(t))
                         if stop:
-                            return rows, stopped(stop)
+                            return rows, stopped(stop), None
                 except KeyboardInterrupt:  # between two runs, or a second Ctrl-C
                     stop.signal = stop.signal or "SIGINT"
-                    return rows, stopped(stop)
-            return rows, ""
+                    return rows, stopped(stop), None
+            return rows, "", None
         from orchestrator.experiments.parallel import DaskExecutor, Job
 
         by_key = {_task_key(t): t for t in tasks}
+        ex = DaskExecutor(workers=workers, security=security)
         with sigterm_as_interrupt() as stop:
             try:
-                with DaskExecutor(workers=workers, security=security) as ex, \
-                        ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
+                ex.start()
+                with ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
                     for oc in stream:
                         done(oc.value if oc.ok else {**_error_row(by_key[oc.key]), "reason": oc.error})
             except KeyboardInterrupt:
                 stop.signal = stop.signal or "SIGINT"
-                return rows, stopped(stop)
-        return rows, ""
+                return rows, stopped(stop), _closing(ex)
+            except BaseException:
+                ex.close()
+                raise
+        return rows, "", _closing(ex)
     finally:
         bar.close()
+
+
+def _closing(ex) -> threading.Thread:
+    """Close the executor's cluster in a background thread (its workers take about a second to
+    exit) and return the thread."""
+    th = threading.Thread(target=ex.close, name="study-cluster-close")
+    th.start()
+    return th
+
+
+def _warm_figures() -> None:
+    """Import matplotlib with the figures' backend (about half a second), on an idle core."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
 
 
 def _error_row(task: dict) -> dict:
@@ -137,7 +167,16 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
         shutil.rmtree(runs_dir)
     snap, guids = _snapshot_fmus(src, out)
     tasks = make_tasks(case_list, st, snap, out)
-    rows, stop_reason = _execute(tasks, min(n_workers, len(tasks)), progress, security)
+    rows, stop_reason, closing = _execute(tasks, min(n_workers, len(tasks)), progress, security, tail=_warm_figures)
+    try:
+        return _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0)
+    finally:
+        if closing is not None:  # the cluster closed while the files were written
+            closing.join()
+
+
+def _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0) -> StudyResult:
+    """Statistics, claims and every file of the study from its rows."""
     if stop_reason:
         print(f"study: {stop_reason}; writing the partial results")
     done_keys = {_task_key(r) for r in rows}
