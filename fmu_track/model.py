@@ -150,7 +150,12 @@ def param_names() -> list[str]:
 def sine_modes(x: np.ndarray, n_modes: int, mass_per_length: float, length: float) -> np.ndarray:
     """Mass-normalised simply supported modes Y_k(x), shape (len(x), n_modes) [kg^-0.5]."""
     k = np.arange(1, n_modes + 1)
-    return math.sqrt(2.0 / (mass_per_length * length)) * np.sin(np.outer(np.asarray(x, float), k) * math.pi / length)
+    t = np.outer(np.asarray(x, float), k)   # in place: the same operations as
+    t *= math.pi                             # norm * sin(outer(x, k) * pi / l), no temporaries
+    t /= length
+    np.sin(t, out=t)
+    t *= math.sqrt(2.0 / (mass_per_length * length))
+    return t
 
 
 def modal_frequencies(n_modes: int, EI: float, m: float, length: float) -> np.ndarray:
@@ -188,7 +193,10 @@ class SleeperModes:
         dev = np.abs(phi[:, zero]).max() if zero.size else 0.0
         for c0 in range(0, cols.size, 1024):                # by column blocks: no N x K temporaries
             cc = cols[c0:c0 + 1024]
-            dev = np.maximum(dev, np.abs(phi0[:, rep[cc] - 1] * sign[cc] - phi[:, cc]).max())
+            blk = phi0[:, rep[cc] - 1]
+            blk *= sign[cc]
+            blk -= phi[:, cc]
+            dev = np.maximum(dev, np.abs(blk, out=blk).max())
         if not dev <= tol:
             return
         # F X = sums of the signed rows of X per alias class (every class 1..N is present: K > N)
@@ -668,8 +676,8 @@ class TrackModel:
         pos = x[None, :] + dx * m_idx[:, None]                        # shifts x loads
         on_track = (pos >= 0.0) & (pos <= self.l)
         full = on_track.all(axis=1)
-        rows_full = np.mod(m_idx[full], Mi)                           # FFT bins of the full shifts
         part = np.flatnonzero(~full)
+        bins = _fft_bins(m_idx[full], Mi)
         # generalised rail load at the shifts with a load off the track (direct), n_part x K,
         # with exp(i th_k m dx) = w^(k m mod M), w = exp(2 pi i / M)
         roots = np.exp((2j * math.pi / Mi) * np.arange(Mi))
@@ -690,12 +698,16 @@ class TrackModel:
             u = S.Sinv_r @ s
             V = np.add.reduceat(F_part[:, order] * u[order], starts, axis=1)
         best = []
+        C = None
         for Z, W in self._zone_rail_influence(zone):                 # chunks: W = S_rr^-1 Phi' G
             cur = np.full(W.shape[1], -np.inf)
-            if rows_full.size:
-                C = np.zeros((W.shape[1], Mi // 2 + 1), complex)
-                C[:, 1:self.K + 1] = W.T * spec
-                cur = np.fft.irfft(C, n=Mi, axis=1)[:, rows_full].max(axis=1)
+            if bins:
+                if C is None or C.shape[0] != W.shape[1]:
+                    C = np.zeros((W.shape[1], Mi // 2 + 1), complex)
+                np.multiply(W.T, spec, out=C[:, 1:self.K + 1])
+                q = np.fft.irfft(C, n=Mi, axis=1)
+                for b in bins:
+                    np.maximum(cur, q[:, b].max(axis=1), out=cur)
             if part.size:
                 np.maximum(cur, (V @ Z if fold else F_part @ W).max(axis=0), out=cur)
             best.append(cur)
@@ -804,6 +816,17 @@ class TrackModel:
             np.maximum(best, (F @ w_r).max(axis=0), out=best)
         resp = best.reshape(4, nz).max(axis=1)
         return resp, float(self.p.K_g * resp[3])
+
+
+def _fft_bins(m: np.ndarray, M: int) -> list:
+    """The FFT bins m mod M of the shift indices m as slices (at most two when m is one run of
+    consecutive integers shorter than M, wrapping around at M), else as one index array."""
+    if m.size == 0:
+        return []
+    if m[-1] - m[0] + 1 == m.size and m.size <= M:
+        lo, hi = int(m[0]) % M, int(m[-1]) % M
+        return [slice(lo, hi + 1)] if lo <= hi else [slice(lo, M), slice(0, hi + 1)]
+    return [np.mod(m, M)]
 
 
 class _Condensed:
@@ -922,8 +945,8 @@ def _spd_block_inverse(T: np.ndarray, e: float, B: np.ndarray) -> np.ndarray:
     """Inverse of the symmetric positive definite [[T, -e I], [-e I, B]] by its Schur complement
     S = B - e^2 T^-1: [[T^-1 + e^2 T^-1 S^-1 T^-1, e T^-1 S^-1], [e S^-1 T^-1, S^-1]]."""
     N = T.shape[0]
-    Ti = _spd_inverse(T)
-    Si = _spd_inverse(B - (e * e) * Ti)
+    Ti = _spd_inverse(T, _tril_inverse)
+    Si = _spd_inverse(B - (e * e) * Ti, _tril_inverse)
     Y = Ti @ Si
     out = np.empty((2 * N, 2 * N))
     out[:N, :N] = Ti + (e * e) * (Y @ Ti)
@@ -933,11 +956,28 @@ def _spd_block_inverse(T: np.ndarray, e: float, B: np.ndarray) -> np.ndarray:
     return out
 
 
-def _spd_inverse(S: np.ndarray) -> np.ndarray:
+def _spd_inverse(S: np.ndarray, tril_inverse=np.linalg.inv) -> np.ndarray:
     """Inverse of a symmetric positive definite matrix through its Cholesky factor L
-    (S^-1 = L^-T L^-1; numpy.linalg.cholesky raises LinAlgError when S is not positive definite)."""
-    L_inv = np.linalg.inv(np.linalg.cholesky(S))
+    (S^-1 = L^-T L^-1; numpy.linalg.cholesky raises LinAlgError when S is not positive definite);
+    ``tril_inverse`` inverts L (default numpy's general inverse)."""
+    L_inv = tril_inverse(np.linalg.cholesky(S))
     return L_inv.T @ L_inv
+
+
+def _tril_inverse(L: np.ndarray, leaf: int = 256) -> np.ndarray:
+    """Inverse of a lower-triangular L by halves, [[A, 0], [C, D]]^-1 = [[A^-1, 0],
+    [-D^-1 C A^-1, D^-1]] (matrix products: about n^3/3 flops instead of a general inverse's 2 n^3)."""
+    n = L.shape[0]
+    if n <= leaf:
+        return np.tril(np.linalg.inv(L))
+    h = n // 2
+    Ai = _tril_inverse(L[:h, :h], leaf)
+    Di = _tril_inverse(L[h:, h:], leaf)
+    out = np.zeros_like(L)
+    out[:h, :h] = Ai
+    out[h:, h:] = Di
+    out[h:, :h] = -(Di @ (L[h:, :h] @ Ai))
+    return out
 
 
 class _RowSparse:

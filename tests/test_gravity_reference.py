@@ -131,9 +131,10 @@ def test_quasi_static_envelope_fft_equals_one_product_per_shift(layer, modes, mo
     groups = [([4.0, 6.45, 7.9], [45e3, 50e3, 40e3]),            # short group
               ([1.0, 15.3, 22.1], [45e3, 0.0, 60e3]),             # longer than l/2, a zero load
               ([13.0], [1e5]),
+              ([-6.0, -4.5], [5e4, 7e4]),                         # behind the track start
               ([10.0, 13.0], [1e5, 1e5])]  # 3 m apart: each lifts the other's end sleeper, so the
     # max at an end sleeper is reached with one load off the track (the shifts the FFT leaves out)
-    zones = [_zone(m), np.arange(N), _zone(m), np.array([0, N - 1])]
+    zones = [_zone(m), np.arange(N), _zone(m), _zone(m), np.array([0, N - 1])]
     for (x, P), zone in zip(groups, zones):
         for dx in (None, m.p.d / 8):
             got_d, got_g = m.quasi_static_envelope(x, P, zone, resolution=dx)
@@ -144,6 +145,16 @@ def test_quasi_static_envelope_fft_equals_one_product_per_shift(layer, modes, mo
     # a grid not commensurate with 2 l (or too coarse for the modes) takes the product per shift
     m.quasi_static_envelope(*groups[0], zones[0], resolution=m.p.d / 7.31)
     assert calls
+
+
+@pytest.mark.parametrize("m", [np.arange(-7, 12), np.arange(3, 9), np.arange(-9, -2), np.arange(0, 20),
+                               np.array([-3, 0, 4]), np.array([], dtype=int)])
+def test_fft_bins_cover_exactly_the_shifts(m):
+    from fmu_track.model import _fft_bins
+
+    M = 20
+    got = np.concatenate([np.arange(M)[b] for b in _fft_bins(m, M)] or [np.array([], dtype=int)])
+    assert sorted(got.tolist()) == sorted(np.mod(m, M).tolist())
 
 
 def test_quasi_static_single_load_matches_winkler_and_converges_in_resolution():

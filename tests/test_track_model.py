@@ -213,10 +213,15 @@ def test_load_outside_track_is_rejected():
     m.check_loads([-1.0], [0.0])  # a zero load may be anywhere (wheel not yet on the track)
 
 
+@pytest.mark.parametrize("block", [False, True], ids=["direct", "block-inverse"])
 @pytest.mark.parametrize("layer", [LAYER_LUMPED, LAYER_ASPHALT])
-def test_condensed_step_equals_the_dense_reference_step(layer):
+def test_condensed_step_equals_the_dense_reference_step(layer, block, monkeypatch):
     # The optimised path (static condensation, block products) against the straightforward
-    # dense LU of the full iteration matrix, and the structured internal force against G'kG.
+    # dense LU of the full iteration matrix, and the structured internal force against G'kG;
+    # block: the condensed inverse by its Schur complement (long tracks) forced on this short one
+    import fmu_track.model as tm
+
+    monkeypatch.setattr(tm, "BLOCK_INVERSE_MIN_SLEEPERS", 3 if block else 10**9)
     m = TrackModel(TrackParameters(layer=layer, n_sleepers=40, n_modes_rail=80, n_modes_subballast=60))
     f = m.load_vector([12.0, 14.45], [45e3, 47e3])
     s1 = m.zero_state()
@@ -231,13 +236,28 @@ def test_condensed_step_equals_the_dense_reference_step(layer):
     np.testing.assert_allclose(m.internal_force(s1.u, s1.v), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
+@pytest.mark.parametrize("block", [False, True], ids=["direct", "block-inverse"])
 @pytest.mark.parametrize("layer", [LAYER_LUMPED, LAYER_ASPHALT])
-def test_condensed_static_solve_equals_the_dense_lu(layer):
+def test_condensed_static_solve_equals_the_dense_lu(layer, block, monkeypatch):
     # static condensation with the stiffness alone, several right-hand sides at once
+    import fmu_track.model as tm
+
+    monkeypatch.setattr(tm, "BLOCK_INVERSE_MIN_SLEEPERS", 3 if block else 10**9)
     m = TrackModel(TrackParameters(layer=layer, n_sleepers=30, n_modes_rail=123, n_modes_subballast=20))
     f = np.column_stack([m.load_vector([7.0, 9.1], [45e3, 47e3]), m.self_weight_load(), m.beam_weight_load()])
     ref = m.static_state_reference(f).u
     np.testing.assert_allclose(m.static_state(f).u, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("n", [5, 300, 601])  # one leaf; two leaves; uneven halves over two levels
+def test_triangular_inverse_by_halves(n):
+    from fmu_track.model import _tril_inverse
+
+    rng = np.random.default_rng(n)
+    L = np.tril(rng.normal(size=(n, n))) + n * np.eye(n)
+    Li = _tril_inverse(L, leaf=128)
+    assert np.array_equal(Li, np.tril(Li))
+    np.testing.assert_allclose(Li @ L, np.eye(n), rtol=0, atol=1e-13)
 
 
 @pytest.mark.parametrize("K", [7, 30, 61, 127])
