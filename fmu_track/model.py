@@ -681,8 +681,7 @@ class TrackModel:
         # generalised rail load at the shifts with a load off the track (direct), n_part x K,
         # with exp(i th_k m dx) = w^(k m mod M), w = exp(2 pi i / M)
         roots = np.exp((2j * math.pi / Mi) * np.arange(Mi))
-        e = roots[np.mod(np.outer(m_idx[part], np.arange(1, self.K + 1)), Mi)]
-        F_part = norm * (e * (on_track[part].astype(float) @ a)).imag
+        F_part = norm * _partial_loads(roots, m_idx[part], on_track[part], a)
         # the FFT's half spectrum: Im(sum_k b_k w^km) = irfft(C)_m with C_k = -i M b_k / 2
         spec = (-0.5j * Mi * norm) * a.sum(axis=0)
         S = self._static_solver_()
@@ -816,6 +815,28 @@ class TrackModel:
             np.maximum(best, (F @ w_r).max(axis=0), out=best)
         resp = best.reshape(4, nz).max(axis=1)
         return resp, float(self.p.K_g * resp[3])
+
+
+def _partial_loads(roots: np.ndarray, m: np.ndarray, on: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Im(w^(k m_p) sum_j on_pj a_jk) (n_p x K) for the shift indices m (n_p,), the loads on the
+    track at each (n_p x n_loads) and a (n_loads x K); roots[j] = w^j, w = exp(2 pi i / M).
+    By runs of consecutive m with the same loads on: w^(k (m0 + r)) = w^(k r) w^(k m0), the
+    w^(k r) table shared by the runs (real arithmetic, no n_p x K complex temporaries)."""
+    M, K = roots.size, a.shape[1]
+    out = np.empty((m.size, K))
+    if m.size == 0:
+        return out
+    k = np.arange(1, K + 1)
+    brk = np.flatnonzero((np.diff(m) != 1) | np.any(on[1:] != on[:-1], axis=1)) + 1
+    starts, ends = np.r_[0, brk], np.r_[brk, m.size]
+    tab = roots[np.mod(np.outer(np.arange(int((ends - starts).max())), k), M)]
+    cos_t, sin_t = np.ascontiguousarray(tab.real), np.ascontiguousarray(tab.imag)
+    for s0, s1 in zip(starts.tolist(), ends.tolist()):
+        c = roots[np.mod(int(m[s0]) * k, M)] * (on[s0].astype(float) @ a)     # w^(k m0) b
+        blk = out[s0:s1]
+        np.multiply(cos_t[:s1 - s0], c.imag, out=blk)
+        blk += sin_t[:s1 - s0] * c.real
+    return out
 
 
 def _fft_bins(m: np.ndarray, M: int) -> list:
