@@ -11,12 +11,14 @@ directory (so its ``build/`` FMUs are used):
   run's own ``wall_time``); ``run``: the run's ``wall_time`` (initialisation and stepping);
   ``write``: ``Result.write`` (series.csv, summary.json; no plots);
 - with ``--study``: ``railtrack study --quick`` and, with ``--full``, ``railtrack study``
-  (one process each, once).
+  (one process each, ``--study-repeat`` times, the trees alternating; ``--keep DIR`` keeps
+  their result folders, e.g. to compare the reports of the two trees).
 
 Medians over ``--repeat`` (default 5). The machine's load average is printed with the table:
 timings on a shared machine are noisy, compare the trees within one run.
 
-Usage: python bench/bench_process.py [--before DIR] [--repeat 5] [--study] [--full]
+Usage: python bench/bench_process.py [--before DIR] [--repeat 5] [--study] [--full] [--study-repeat 1]
+       [--keep DIR]
 Prints a table and a final JSON line.
 """
 from __future__ import annotations
@@ -76,6 +78,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--study", action="store_true", help="also time `railtrack study --quick`")
     ap.add_argument("--full", action="store_true", help="with --study: also the full `railtrack study`")
+    ap.add_argument("--study-repeat", type=int, default=1, help="studies per tree (median)")
+    ap.add_argument("--keep", type=Path, help="keep the studies' result folders here")
     args = ap.parse_args(argv)
     trees = {"after": ROOT} if args.before is None else {"before": args.before.resolve(), "after": ROOT}
     for tree in trees.values():
@@ -86,14 +90,17 @@ def main(argv=None) -> dict:
         for i in range(args.repeat):
             for name, tree in trees.items():
                 samples[name].append(measure(tree, Path(tmp) / f"{name}{i}"))
-        studies = {}
+        studies, times = {}, {}
         if args.study:
-            for name, tree in trees.items():
-                cmds = [("study_quick", ["study", "--quick"])] + ([("study_full", ["study"])] if args.full else [])
+            keep = (args.keep or Path(tmp)).resolve()
+            cmds = [("study_quick", ["study", "--quick"])] + ([("study_full", ["study"])] if args.full else [])
+            for i in range(args.study_repeat):
                 for key, sub in cmds:
-                    studies.setdefault(name, {})[key] = _timed(
-                        [sys.executable, "-m", "orchestrator.cli", *sub, "--out", str(Path(tmp) / f"{name}_{key}")],
-                        tree)
+                    for name, tree in trees.items():
+                        times.setdefault(name, {}).setdefault(key, []).append(_timed(
+                            [sys.executable, "-m", "orchestrator.cli", *sub, "--out", str(keep / f"{name}_{key}")],
+                            tree))
+            studies = {n: {k: statistics.median(v) for k, v in per.items()} for n, per in times.items()}
     keys = ["process", "imports", "load", "run", "write", "fmu_steps_per_step"]
     med = {n: {k: statistics.median(s[k] for s in samples[n]) for k in keys} for n in trees}
     for n in trees:
@@ -104,7 +111,8 @@ def main(argv=None) -> dict:
     print(f"{'tree':<8}" + "".join(f"{c:>20}" for c in cols))
     for n in trees:
         print(f"{n:<8}" + "".join(f"{med[n][c]:>20.4g}" for c in cols))
-    out = {"bench": "process", "load_average": os.getloadavg()[0], "repeat": args.repeat, "medians": med}
+    out = {"bench": "process", "load_average": os.getloadavg()[0], "repeat": args.repeat, "medians": med,
+           "study_samples": times}
     print(json.dumps(out))
     return out
 
