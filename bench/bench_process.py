@@ -12,7 +12,8 @@ directory (so its ``build/`` FMUs are used):
   ``write``: ``Result.write`` (series.csv, summary.json; no plots);
 - with ``--study``: ``railtrack study --quick`` and, with ``--full``, ``railtrack study``
   (one process each, ``--study-repeat`` times, the trees alternating; ``--keep DIR`` keeps
-  their result folders, e.g. to compare the reports of the two trees).
+  their result folders, e.g. to compare the reports of the two trees), and each study's
+  ``_overhead``: its wall time minus the sum of its runs' wall times over the workers.
 
 Medians over ``--repeat`` (default 5). The machine's load average is printed with the table:
 timings on a shared machine are noisy, compare the trees within one run.
@@ -64,6 +65,14 @@ def _timed(cmd, tree: Path) -> float:
     return time.perf_counter() - t
 
 
+def _run_share(study_json: Path) -> float:
+    """The runs' own wall time per worker [s] (sum of the runs' wall times over the workers):
+    the process wall time minus this is what the study spends outside its runs (start-up,
+    imbalance of the last runs, files), a figure less sensitive to a loaded machine."""
+    d = json.loads(study_json.read_text(encoding="utf-8"))
+    return sum(d["run_wall_times"]) / max(1, int(d["workers"]))
+
+
 def measure(tree: Path, out: Path) -> dict:
     process = _timed([sys.executable, "-m", "orchestrator.cli", "run", "--quiet", "--out", str(out), "--overwrite"],
                      tree)
@@ -97,9 +106,11 @@ def main(argv=None) -> dict:
             for i in range(args.study_repeat):
                 for key, sub in cmds:
                     for name, tree in trees.items():
-                        times.setdefault(name, {}).setdefault(key, []).append(_timed(
-                            [sys.executable, "-m", "orchestrator.cli", *sub, "--out", str(keep / f"{name}_{key}")],
-                            tree))
+                        wall = _timed([sys.executable, "-m", "orchestrator.cli", *sub, "--out",
+                                       str(keep / f"{name}_{key}")], tree)
+                        times.setdefault(name, {}).setdefault(key, []).append(wall)
+                        times[name].setdefault(key + "_overhead", []).append(
+                            wall - _run_share(keep / f"{name}_{key}" / "study.json"))
             studies = {n: {k: statistics.median(v) for k, v in per.items()} for n, per in times.items()}
     keys = ["process", "imports", "load", "run", "write", "fmu_steps_per_step"]
     med = {n: {k: statistics.median(s[k] for s in samples[n]) for k in keys} for n in trees}
