@@ -150,7 +150,12 @@ def param_names() -> list[str]:
 def sine_modes(x: np.ndarray, n_modes: int, mass_per_length: float, length: float) -> np.ndarray:
     """Mass-normalised simply supported modes Y_k(x), shape (len(x), n_modes) [kg^-0.5]."""
     k = np.arange(1, n_modes + 1)
-    return math.sqrt(2.0 / (mass_per_length * length)) * np.sin(np.outer(np.asarray(x, float), k) * math.pi / length)
+    t = np.outer(np.asarray(x, float), k)   # in place: the same operations as
+    t *= math.pi                             # norm * sin(outer(x, k) * pi / l), no temporaries
+    t /= length
+    np.sin(t, out=t)
+    t *= math.sqrt(2.0 / (mass_per_length * length))
+    return t
 
 
 def modal_frequencies(n_modes: int, EI: float, m: float, length: float) -> np.ndarray:
@@ -185,12 +190,19 @@ class SleeperModes:
         # the sampled sines themselves carry the rounding of their arguments (up to K pi)
         tol = 64 * np.finfo(float).eps * K * math.pi * float(np.abs(phi).max())
         zero = np.setdiff1d(np.arange(K), cols)
-        if not (np.allclose(phi0[:, rep[cols] - 1] * sign[cols], phi[:, cols], rtol=0.0, atol=tol)
-                and np.allclose(phi[:, zero], 0.0, rtol=0.0, atol=tol)):
+        dev = np.abs(phi[:, zero]).max() if zero.size else 0.0
+        for c0 in range(0, cols.size, 1024):                # by column blocks: no N x K temporaries
+            cc = cols[c0:c0 + 1024]
+            blk = phi0[:, rep[cc] - 1]
+            blk *= sign[cc]
+            blk -= phi[:, cc]
+            dev = np.maximum(dev, np.abs(blk, out=blk).max())
+        if not dev <= tol:
             return
         # F X = sums of the signed rows of X per alias class (every class 1..N is present: K > N)
         order = cols[np.argsort(rep[cols], kind="stable")]
         self.phi0, self.K = phi0, K
+        self._gram = None
         self.fold = (order, sign[order], np.searchsorted(rep[order], np.arange(1, N + 1)))
         self.unfold = (cols, sign[cols], rep[cols] - 1)
 
@@ -198,19 +210,33 @@ class SleeperModes:
         """Phi X for X of shape (K,) or (K, m)."""
         if self.fold is None:
             return self.dense @ X
+        return self.phi0 @ self.folded(X)
+
+    def folded(self, X: np.ndarray) -> np.ndarray:
+        """F X (N,) or (N, m): the signed sums of the rows of X (K,) or (K, m) per alias class
+        (only with the fold)."""
         order, sg, starts = self.fold
         Xs = X[order] * (sg if X.ndim == 1 else sg[:, None])
-        return self.phi0 @ np.add.reduceat(Xs, starts, axis=0)
+        return np.add.reduceat(Xs, starts, axis=0)
 
     def tdot(self, y: np.ndarray) -> np.ndarray:
         """Phi' y for y of shape (N,) or (N, m)."""
         if self.fold is None:
             return self.dense.T @ y
+        return self.unfolded(self.phi0.T @ y)
+
+    def unfolded(self, z: np.ndarray) -> np.ndarray:
+        """F' z (K,) or (K, m) for z (N,) or (N, m) (only with the fold)."""
         cols, sg, rep = self.unfold
-        z = self.phi0.T @ y
         out = np.zeros((self.K,) + z.shape[1:])
         out[cols] = z[rep] * (sg if z.ndim == 1 else sg[:, None])
         return out
+
+    def gram(self) -> np.ndarray:
+        """Phi0' Phi0 (N x N), computed once (only with the fold)."""
+        if self._gram is None:
+            self._gram = self.phi0.T @ self.phi0
+        return self._gram
 
     def rows(self, idx) -> "SleeperModes":
         """The modes at the sleepers ``idx`` only (rows of Phi)."""
@@ -628,9 +654,119 @@ class TrackModel:
         ``resolution`` (default d/20) for which a load is on the track, s = 0 included.
 
         Influence lines (Maxwell-Betti): the zone quantity q = c' u with K u = f has
-        q(s) = sum_j P_j Y(x_j + s) . w_q[rail modes] with K w_q = c (K symmetric), so one
-        static solve per zone quantity (4 per zone sleeper) and one product per shift.
+        q(s) = sum_j P_j Y(x_j + s) . w_q with w_q the rail modal part of K^-1 c
+        (:meth:`_zone_rail_influence`). For the shifts with every load on the track
+        q(s_m) = norm Im(sum_k a_k w_qk exp(i k pi m dx / l)), a_k = sum_j P_j exp(i k pi x_j / l):
+        when 2 l / dx is an integer M (the default d/20 gives 40 N) and K < M / 2, that is one
+        inverse real FFT of length M per zone quantity for all those shifts (O(N^2 log N) in
+        all); the few shifts with a load off the track are direct products. Otherwise, and as
+        the oracle of this one, :meth:`quasi_static_envelope_reference` (one product per shift).
         """
+        prep = self._quasi_static_shifts(x, P, zone, resolution)
+        if prep is None:
+            return np.zeros(4), 0.0
+        x, P, zone, dx, m_idx = prep
+        M = 2.0 * self.l / dx
+        Mi = int(round(M))
+        if not (abs(M - Mi) <= 1e-9 * M and Mi % 2 == 0 and self.K < Mi // 2):
+            return self.quasi_static_envelope_reference(x, P, zone, resolution=dx)
+        th = np.arange(1, self.K + 1) * (math.pi / self.l)
+        norm = math.sqrt(2.0 / (self.p.m_r * self.l))
+        a = P[:, None] * np.exp(1j * np.outer(x, th))                # n_loads x K
+        pos = x[None, :] + dx * m_idx[:, None]                        # shifts x loads
+        on_track = (pos >= 0.0) & (pos <= self.l)
+        full = on_track.all(axis=1)
+        part = np.flatnonzero(~full)
+        bins = _fft_bins(m_idx[full], Mi)
+        # generalised rail load at the shifts with a load off the track (direct), n_part x K,
+        # with exp(i th_k m dx) = w^(k m mod M), w = exp(2 pi i / M)
+        roots = np.exp((2j * math.pi / Mi) * np.arange(Mi))
+        F_part = norm * _partial_loads(roots, m_idx[part], on_track[part], a)
+        # the FFT's half spectrum: Im(sum_k b_k w^km) = irfft(C)_m with C_k = -i M b_k / 2
+        spec = (-0.5j * Mi * norm) * a.sum(axis=0)
+        S = self._static_solver_()
+        fold = self.phi_op.fold is not None
+        V = None
+        if fold and part.size:
+            # F_part S_rr^-1 Phi' = V Phi0' with V = F_part S_rr^-1 F' (n_part x N): S_rr^-1 is
+            # block diagonal by alias class, so V sums the columns of F_part per class with the
+            # weights u = S_rr^-1 s (s: the modes' fold signs; S_rr symmetric)
+            order, sg, starts = self.phi_op.fold
+            s = np.zeros(self.K)
+            s[order] = sg
+            u = S.Sinv_r @ s
+            V = np.add.reduceat(F_part[:, order] * u[order], starts, axis=1)
+        best = []
+        C = None
+        for Z, W in self._zone_rail_influence(zone):                 # chunks: W = S_rr^-1 Phi' G
+            cur = np.full(W.shape[1], -np.inf)
+            if bins:
+                if C is None or C.shape[0] != W.shape[1]:
+                    C = np.zeros((W.shape[1], Mi // 2 + 1), complex)
+                np.multiply(W.T, spec, out=C[:, 1:self.K + 1])
+                q = np.fft.irfft(C, n=Mi, axis=1)
+                for b in bins:
+                    np.maximum(cur, q[:, b].max(axis=1), out=cur)
+            if part.size:
+                np.maximum(cur, (V @ Z if fold else F_part @ W).max(axis=0), out=cur)
+            best.append(cur)
+        resp = np.concatenate(best).reshape(4, zone.size).max(axis=1)
+        return resp, float(self.p.K_g * resp[3])
+
+    def _static_solver_(self) -> "_Condensed":
+        if self._static_solver is None:
+            self._static_solver = _Condensed(self, 0.0, 0.0, 1.0)
+        return self._static_solver
+
+    def _quasi_static_shifts(self, x, P, zone, resolution):
+        """(x, P of the non-zero loads, zone, dx, shift indices m: s = m dx) or None (no load
+        or an empty zone); ValueError for a bad resolution."""
+        x = np.asarray(x, float).ravel()
+        P = np.asarray(P, float).ravel()
+        on = P != 0.0
+        zone = np.asarray(zone, dtype=int).ravel()
+        if not np.any(on) or zone.size == 0:
+            return None
+        x, P = x[on], P[on]
+        dx = self.p.d / 20.0 if resolution is None else float(resolution)
+        if not (math.isfinite(dx) and dx > 0):
+            raise ValueError(f"resolution = {resolution!r} m must be finite and > 0")
+        m_idx = np.arange(math.ceil((-x.max()) / dx - 1e-9), math.floor((self.l - x.min()) / dx + 1e-9) + 1)
+        return x, P, zone, dx, m_idx
+
+    def _zone_rail_influence(self, zone, chunk: int = 64):
+        """The rail modal parts w_q (K x m, by chunks of m <= ``chunk`` columns) of K^-1 c for
+        the zone quantities q = c' u: rail at the sleeper, sleeper, ballast, layer 3 (4 nz
+        columns in that order). By the static condensation (:class:`_Condensed` with
+        c_m = c_c = 0): every such w_q is S_rr^-1 Phi' g_q with an N-vector g_q, from the
+        condensed inverse A^-1 and the N x N couplings P_r = Phi S_rr^-1 Phi' (and P_3):
+        rail g = e_i + e_p^2 A_ss P_r e_i, sleeper e_p A_ss e_i, ballast e_p A_sb e_i, layer 3
+        e_p e_3 A_sb P_3 e_i (lumped: e_p e_3 d_3 A_sb e_i). The same numbers as the rail part
+        of :meth:`static_state` on those c, to round-off (tested)."""
+        S, N = self._static_solver_(), self.N
+        zone = np.asarray(zone, dtype=int).ravel()
+        A_ss, A_sb = S.A_inv[:N, :N], S.A_inv[:N, N:]
+        nz = zone.size
+        rail = S.e_p * S.e_p * (A_ss @ S.P_r[:, zone])
+        rail[zone, np.arange(nz)] += 1.0
+        if self.asphalt:
+            lay = (S.e_p * S.e_3) * (A_sb @ S.P_3[:, zone])
+        else:
+            lay = (S.e_p * S.e_3 * S.d3) * A_sb[:, zone]
+        blocks = [rail, S.e_p * A_ss[:, zone], S.e_p * A_sb[:, zone], lay]
+        G = np.hstack(blocks)                                          # N x 4 nz
+        op = self.phi_op
+        for c0 in range(0, G.shape[1], chunk):
+            g = G[:, c0:c0 + chunk]
+            if op.fold is None:
+                yield None, S.Sinv_r @ op.tdot(g)
+            else:
+                Z = op.phi0.T @ g
+                yield Z, S.Sinv_r @ op.unfolded(Z)
+
+    def quasi_static_envelope_reference(self, x, P, zone, resolution: float | None = None):
+        """:meth:`quasi_static_envelope` by one static solve per zone quantity (4 per zone
+        sleeper, :meth:`static_state`) and one product per shift (O(N^3); kept as its oracle)."""
         x = np.asarray(x, float).ravel()
         P = np.asarray(P, float).ravel()
         on = P != 0.0
@@ -681,6 +817,39 @@ class TrackModel:
         return resp, float(self.p.K_g * resp[3])
 
 
+def _partial_loads(roots: np.ndarray, m: np.ndarray, on: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Im(w^(k m_p) sum_j on_pj a_jk) (n_p x K) for the shift indices m (n_p,), the loads on the
+    track at each (n_p x n_loads) and a (n_loads x K); roots[j] = w^j, w = exp(2 pi i / M).
+    By runs of consecutive m with the same loads on: w^(k (m0 + r)) = w^(k r) w^(k m0), the
+    w^(k r) table shared by the runs (real arithmetic, no n_p x K complex temporaries)."""
+    M, K = roots.size, a.shape[1]
+    out = np.empty((m.size, K))
+    if m.size == 0:
+        return out
+    k = np.arange(1, K + 1)
+    brk = np.flatnonzero((np.diff(m) != 1) | np.any(on[1:] != on[:-1], axis=1)) + 1
+    starts, ends = np.r_[0, brk], np.r_[brk, m.size]
+    tab = roots[np.mod(np.outer(np.arange(int((ends - starts).max())), k), M)]
+    cos_t, sin_t = np.ascontiguousarray(tab.real), np.ascontiguousarray(tab.imag)
+    for s0, s1 in zip(starts.tolist(), ends.tolist()):
+        c = roots[np.mod(int(m[s0]) * k, M)] * (on[s0].astype(float) @ a)     # w^(k m0) b
+        blk = out[s0:s1]
+        np.multiply(cos_t[:s1 - s0], c.imag, out=blk)
+        blk += sin_t[:s1 - s0] * c.real
+    return out
+
+
+def _fft_bins(m: np.ndarray, M: int) -> list:
+    """The FFT bins m mod M of the shift indices m as slices (at most two when m is one run of
+    consecutive integers shorter than M, wrapping around at M), else as one index array."""
+    if m.size == 0:
+        return []
+    if m[-1] - m[0] + 1 == m.size and m.size <= M:
+        lo, hi = int(m[0]) % M, int(m[-1]) % M
+        return [slice(lo, hi + 1)] if lo <= hi else [slice(lo, M), slice(0, hi + 1)]
+    return [np.mod(m, M)]
+
+
 class _Condensed:
     """Solver of (c_m M + c_c C + c_k K) a = r by static condensation: the Newmark iteration
     matrix (1, h/2, h^2/4) or the stiffness alone (0, 0, 1: the static solve); r (n,) or (n, m).
@@ -703,18 +872,22 @@ class _Condensed:
         e_g = al * p.C_g + be * p.K_g
         diag = c_m * m.mass + al * m.dc + be * m.dk
         self.Sinv_r, P_r = _modal_block(m.phi_op, diag[m.sl_r], e_p)
+        self.P_r, self.P_3 = P_r, None        # Phi S_rr^-1 Phi' (N x N), and Psi S_33^-1 Psi'
         T = np.diag(np.full(N, c_m * p.M_s + e_p + e_b)) - e_p * e_p * P_r
         L = np.diag(np.r_[1.0, np.full(N - 2, 2.0), 1.0]) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1)
         B = np.diag(np.full(N, c_m * p.M_b + e_b + e_3)) + e_w * L
         if m.asphalt:
             self.Sinv_3, P_3 = _modal_block(m.psi_op, diag[m.sl_3], e_3 + e_g)
+            self.P_3 = P_3
             B -= e_3 * e_3 * P_3
         else:
             self.Sinv_3 = None
             self.d3 = 1.0 / (c_m * p.M_oc + e_3 + e_g)
             B -= np.diag(np.full(N, e_3 * e_3 * self.d3))
-        A = np.block([[T, -e_b * np.eye(N)], [-e_b * np.eye(N), B]])
-        self.A_inv = _spd_inverse(A)
+        if N >= BLOCK_INVERSE_MIN_SLEEPERS:
+            self.A_inv = _spd_block_inverse(T, e_b, B)
+        else:
+            self.A_inv = _spd_inverse(np.block([[T, -e_b * np.eye(N)], [-e_b * np.eye(N), B]]))
         self.m, self.e_p, self.e_3 = m, e_p, e_3
 
     def solve(self, r: np.ndarray) -> np.ndarray:
@@ -750,7 +923,7 @@ def _modal_block(op: SleeperModes, D: np.ndarray, e: float):
     and F (..)^-1 F' = diag(s' B_c^-1 s), so Phi (..)^-1 Phi' = Phi0 diag(.) Phi0': O(K) and
     O(N^3) instead of O(K^3). Without the fold (or if Phi0'Phi0 is not diagonal) the dense inverse."""
     if op.fold is not None:
-        g0 = op.phi0.T @ op.phi0
+        g0 = op.gram()
         d0 = np.diag(g0).copy()
         if np.abs(g0 - np.diag(d0)).max() <= 1e-12 * d0.max():
             K, N = D.size, d0.size
@@ -784,11 +957,48 @@ def _modal_block(op: SleeperModes, D: np.ndarray, e: float):
     return _sparsified(inv), phi @ (inv @ phi.T)
 
 
-def _spd_inverse(S: np.ndarray) -> np.ndarray:
+#: from this many sleepers on, the condensed 2N x 2N inverse is taken by blocks (two N x N
+#: inverses and two products: about a quarter of the work); below it the direct inverse
+BLOCK_INVERSE_MIN_SLEEPERS = 512
+
+
+def _spd_block_inverse(T: np.ndarray, e: float, B: np.ndarray) -> np.ndarray:
+    """Inverse of the symmetric positive definite [[T, -e I], [-e I, B]] by its Schur complement
+    S = B - e^2 T^-1: [[T^-1 + e^2 T^-1 S^-1 T^-1, e T^-1 S^-1], [e S^-1 T^-1, S^-1]]."""
+    N = T.shape[0]
+    Ti = _spd_inverse(T, _tril_inverse)
+    Si = _spd_inverse(B - (e * e) * Ti, _tril_inverse)
+    Y = Ti @ Si
+    out = np.empty((2 * N, 2 * N))
+    out[:N, :N] = Ti + (e * e) * (Y @ Ti)
+    out[:N, N:] = e * Y
+    out[N:, :N] = out[:N, N:].T
+    out[N:, N:] = Si
+    return out
+
+
+def _spd_inverse(S: np.ndarray, tril_inverse=np.linalg.inv) -> np.ndarray:
     """Inverse of a symmetric positive definite matrix through its Cholesky factor L
-    (S^-1 = L^-T L^-1; numpy.linalg.cholesky raises LinAlgError when S is not positive definite)."""
-    L_inv = np.linalg.inv(np.linalg.cholesky(S))
+    (S^-1 = L^-T L^-1; numpy.linalg.cholesky raises LinAlgError when S is not positive definite);
+    ``tril_inverse`` inverts L (default numpy's general inverse)."""
+    L_inv = tril_inverse(np.linalg.cholesky(S))
     return L_inv.T @ L_inv
+
+
+def _tril_inverse(L: np.ndarray, leaf: int = 256) -> np.ndarray:
+    """Inverse of a lower-triangular L by halves, [[A, 0], [C, D]]^-1 = [[A^-1, 0],
+    [-D^-1 C A^-1, D^-1]] (matrix products: about n^3/3 flops instead of a general inverse's 2 n^3)."""
+    n = L.shape[0]
+    if n <= leaf:
+        return np.tril(np.linalg.inv(L))
+    h = n // 2
+    Ai = _tril_inverse(L[:h, :h], leaf)
+    Di = _tril_inverse(L[h:, h:], leaf)
+    out = np.zeros_like(L)
+    out[:h, :h] = Ai
+    out[h:, h:] = Di
+    out[h:, :h] = -(Di @ (L[h:, :h] @ Ai))
+    return out
 
 
 class _RowSparse:
