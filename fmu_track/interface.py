@@ -67,6 +67,7 @@ def variable_specs(config: dict) -> list[VarSpec]:
         VarSpec("max_internal_step", "parameter", "Real", "s", "largest internal integration step; longer communication steps are split into equal substeps", 1.0e-4, positive=True),
         VarSpec("start_static", "parameter", "Boolean", "", "when true, exiting initialisation mode puts the track in static equilibrium under the load inputs set during initialisation", True),
         VarSpec("gravity_reference", "parameter", "Integer", "", f"reference of the probe and envelope displacements and subgrade forces: 0 = from the static equilibrium under self-weight (train-induced), 1 = absolute, from the unloaded weightless state (the paper's eq. 7-8: sleepers, ballast blocks and lumped layer weigh M g, g = {GRAVITY:g} m/s2; rail and asphalt beam weightless); load[j].* and accelerations are always from the equilibrium", p.gravity_reference, lower=0, upper=1),
+        VarSpec("force_feedthrough", "parameter", "Boolean", "", "optional extension (docs/interface.md): when true, load[j].force is the force at the current instant, fmi2DoStep(t, h) ramps it linearly to the value set after the step (load[j].force_rate is ignored), the outputs at t + h follow that value directly (gain load[i].compliance[j]) and the next fmi2DoStep commits the step with it; false: the standard interface", False),
         VarSpec("subballast_weight", "parameter", "Boolean", "", "with gravity_reference = 1: also add the asphalt beam's own weight m_sb g (which the paper's eq. 9 leaves out); no effect for the lumped layer", p.subballast_weight),
     ]
     n = n_loads(config)
@@ -82,6 +83,11 @@ def variable_specs(config: dict) -> list[VarSpec]:
             VarSpec(f"load[{j}].displacement", "output", "Real", "m", f"rail displacement at the current load[{j}].x, downward positive", 0.0),
             VarSpec(f"load[{j}].velocity", "output", "Real", "m/s", f"rail velocity at the current load[{j}].x, downward positive", 0.0),
             VarSpec(f"load[{j}].slope", "output", "Real", "1", f"rail slope dz_r/dx at the current load[{j}].x (downward per metre along +x): a load moving at V sees the rail move at velocity + V slope", 0.0),
+        ]
+    for i in range(1, n + 1):
+        specs += [
+            VarSpec(f"load[{i}].compliance[{j}]", "output", "Real", "m/N", f"d(load[{i}].displacement) / d(load[{j}].force) at the current communication point with force_feedthrough = true (the end-of-step force's direct gain; exact, the track is linear); 0 when force_feedthrough = false", 0.0)
+            for j in range(1, n + 1)
         ]
     for layer in LAYERS:
         specs += [

@@ -8,6 +8,7 @@ import numpy as np
 from fmu_common.slave import SafeSlave
 from fmu_track.interface import LAYERS, PHYSICAL, n_loads, variable_specs
 from fmu_track.model import Envelope, TrackModel, TrackParameters, TrackState
+from fmu_track.pending import PendingStep
 
 
 class RailtrackTrack(SafeSlave):
@@ -43,6 +44,15 @@ class RailtrackTrack(SafeSlave):
         # from there at load[j].speed / load[j].force_rate (first-order input interpolation)
         self._t_x = np.zeros(self.n_loads)
         self._t_P = np.zeros(self.n_loads)
+        # force feedthrough (docs/interface.md): the step from t to t + h waits for its end
+        # force; outputs at t + h follow the force inputs until the next doStep commits it
+        self._pending: PendingStep | None = None
+        self._shown = None  # (forces key, zone published?) of the outputs last published
+        n = self.n_loads
+        self._C_names = [f"load[{i}].compliance[{j}]" for i in range(1, n + 1) for j in range(1, n + 1)]
+        zone_out = [s.name for s in self.specs if s.name.startswith(("probe.", "envelope."))
+                    and s.causality == "output" and s.name != "probe.x"]
+        self._zone_vrs = {vr for vr, nm in self._real_names.items() if nm in set(zone_out)}
 
     # ------------------------------------------------------------------ helpers
     def _parameters(self) -> TrackParameters:
@@ -60,9 +70,19 @@ class RailtrackTrack(SafeSlave):
         V = np.array([v[n] for n in self._V_names])
         R = np.array([v[n] for n in self._R_names])
         x = np.array([v[n] for n in self._x_names]) + V * (t - self._t_x)
-        P = np.array([v[n] for n in self._P_names]) + R * (t - self._t_P)
+        if self._feedthrough:  # the force input is the force at the current instant
+            P = np.array([v[n] for n in self._P_names])
+        else:
+            P = np.array([v[n] for n in self._P_names]) + R * (t - self._t_P)
         self.model.check_loads(x, P, names=self._load_names)
         return x, P, V, R
+
+    @property
+    def _feedthrough(self) -> bool:
+        return bool(self.values["force_feedthrough"])
+
+    def _forces_now(self) -> np.ndarray:
+        return np.array([self.values[n] for n in self._P_names], dtype=float)
 
     def _set_value(self, name, value):
         super()._set_value(name, value)
@@ -85,12 +105,17 @@ class RailtrackTrack(SafeSlave):
             self._Y, self._Y_key = np.vstack([m.rail_modes_at(xc), m.rail_mode_slopes_at(xc)]), key
         n = self.n_loads
         YY = self._Y
-        zr_s = YY @ self.state.u[m.sl_r]
-        vr = YY[:n] @ self.state.v[m.sl_r]
+        s = self.state if self._pending is None else self._pending.state_at(self._forces_now())[0]
+        zr_s = YY @ s.u[m.sl_r]
+        vr = YY[:n] @ s.v[m.sl_r]
         for j in range(n):
             self.values[f"load[{j + 1}].displacement"] = float(zr_s[j])
             self.values[f"load[{j + 1}].velocity"] = float(vr[j])
             self.values[f"load[{j + 1}].slope"] = float(zr_s[n + j])
+        if self._pending is not None:
+            C = self._pending.compliance(YY[:n]).ravel()
+            for name, c in zip(self._C_names, C.tolist()):
+                self.values[name] = c
         self._dirty = False
 
     def _zone_and_probe(self, s):
@@ -102,21 +127,40 @@ class RailtrackTrack(SafeSlave):
         return (disp[:, :-1], acc[:, :-1], ground[:-1]), (disp[:, -1], acc[:, -1], ground[-1])
 
     def _publish(self, probe_values):
+        self._publish_zone(self.env, probe_values)
+
+    def _publish_zone(self, env, probe_values):
         disp, acc, ground = probe_values
         for k, layer in enumerate(LAYERS):
             self.values[f"probe.{layer}.displacement"] = float(disp[k])
             self.values[f"probe.{layer}.acceleration"] = float(acc[k])
-            self.values[f"envelope.{layer}.max_displacement"] = float(self.env.max_disp[k])
-            self.values[f"envelope.{layer}.max_acceleration"] = float(self.env.max_acc[k])
+            self.values[f"envelope.{layer}.max_displacement"] = float(env.max_disp[k])
+            self.values[f"envelope.{layer}.max_acceleration"] = float(env.max_acc[k])
         self.values["probe.subgrade_force"] = float(ground)
-        self.values["envelope.max_subgrade_force"] = float(self.env.max_ground)
+        self.values["envelope.max_subgrade_force"] = float(env.max_ground)
         self._dirty = True  # load-point outputs follow on the next get (they depend on load[j].x)
 
     # ------------------------------------------------------------------ SafeSlave API
     def get_real(self, vrs):
+        if self._pending is not None:
+            ok, _ = self._guard("fmi2GetReal", self._follow_end_force, vrs)
         if self._dirty:
             ok, _ = self._guard("fmi2GetReal", self._update_load_outputs)
         return super().get_real(vrs)
+
+    def _follow_end_force(self, vrs) -> None:
+        """Pending step: outputs at t + h for the force inputs now set (zone outputs only
+        when asked for: they cost a zone evaluation)."""
+        P1 = self._forces_now()
+        key = P1.tobytes()
+        shown = self._shown
+        if shown is None or shown[0] != key:
+            self._dirty = True
+            shown = self._shown = (key, False)
+        if not shown[1] and any(vr in self._zone_vrs for vr in vrs):
+            env, pvals = self._pending.zone_at(P1)
+            self._publish_zone(env, pvals)
+            self._shown = (key, True)
 
     def _build_model(self):
         """Validate the parameters; build the model, zone, probe and static offsets from them."""
@@ -173,6 +217,8 @@ class RailtrackTrack(SafeSlave):
         self._publish(pvals)
 
     def on_step(self, t, h):
+        if self._feedthrough:
+            return self._on_step_feedthrough(t, h)
         m = self.model
         x, P, V, R = self._loads(t)
         m.check_loads(x + V * h, P + R * h, names=self._load_names)  # also valid at the end of the step
@@ -197,14 +243,49 @@ class RailtrackTrack(SafeSlave):
         self.state, self.env, self.f = s, env, f
         self._publish(pvals)
 
+    def _nsub(self, h) -> int:
+        return max(1, math.ceil(h / self.values["max_internal_step"] * (1 - 1e-12)))
+
+    def _commit_pending(self):
+        """(state, load vector, envelope, probe values) at the end of the pending step for the
+        force inputs now set; the committed state when no step is pending."""
+        if self._pending is None:
+            return self.state, self.f, self.env, None
+        return self._pending.commit(self._forces_now(), names=self._load_names)
+
+    def _on_step_feedthrough(self, t, h):
+        """Commit the pending step with the end force now set, then start the step [t, t + h]
+        from the force now set (held until the master sets the end force)."""
+        m = self.model
+        s, f, env, _ = self._commit_pending()
+        x, P, V, _ = self._loads(t)
+        m.check_loads(x + V * h, P, names=self._load_names)
+        pending = PendingStep(m, s, f, env, x, V, P, h, self._nsub(h), self._zone_and_probe)
+        self.state, self.f, self.env, self._pending = s, f, env, pending  # transactional: all at the end
+        self._shown = None
+        self._dirty = True
+
+    def terminate(self):
+        if self._pending is not None:
+            ok, out = self._guard("fmi2Terminate", self._commit_pending)
+            if ok:
+                self.state, self.f, self.env, pvals = out
+                self._pending = None
+                self._publish(pvals)
+
     def model_state(self):
         """Data only: the state vectors, envelope, last load vector and input set times."""
         if self.state is None:
             return None
         s, e = self.state, self.env
+        p, zero = self._pending, np.zeros(self.n_loads)
         return {"u": s.u.copy(), "v": s.v.copy(), "a": s.a.copy(), "f": self.f.copy(),
                 "env_max_disp": e.max_disp.copy(), "env_max_acc": e.max_acc.copy(), "env_max_ground": e.max_ground,
-                "t_x": self._t_x.copy(), "t_P": self._t_P.copy()}
+                "t_x": self._t_x.copy(), "t_P": self._t_P.copy(),
+                # the pending step (force feedthrough): u..env above are the state at its start
+                "pending": p is not None, "pending_h": p.h if p else 0.0,
+                "pending_x": p.x.copy() if p else zero, "pending_V": p.V.copy() if p else zero.copy(),
+                "pending_P0": p.P0.copy() if p else zero.copy()}
 
     def model_layout(self, values):
         """Layout of the model state for the parameter ``values`` (a model built from them)."""
@@ -218,9 +299,11 @@ class RailtrackTrack(SafeSlave):
         vec, four = ("<f8", (m.n,)), ("<f8", (4,))
         loads = ("<f8", (self.n_loads,))
         return {"u": vec, "v": vec, "a": vec, "f": vec, "env_max_disp": four, "env_max_acc": four,
-                "env_max_ground": "number", "t_x": loads, "t_P": loads}
+                "env_max_ground": "number", "t_x": loads, "t_P": loads, "pending": "bool", "pending_h": "number",
+                "pending_x": loads, "pending_V": loads, "pending_P0": loads}
 
     def restore_model_state(self, obj):
+        self._pending, self._shown = None, None
         if obj is None:
             self.state = self.env = None
         else:
@@ -231,4 +314,9 @@ class RailtrackTrack(SafeSlave):
             self.f = obj["f"].copy()
             self._t_x = np.array(obj["t_x"], dtype=float)
             self._t_P = np.array(obj["t_P"], dtype=float)
+            if obj["pending"]:
+                h = float(obj["pending_h"])
+                self._pending = PendingStep(self.model, self.state, self.f, self.env, obj["pending_x"],
+                                            obj["pending_V"], obj["pending_P0"], h, self._nsub(h),
+                                            self._zone_and_probe)
         self._dirty = True

@@ -31,6 +31,9 @@ def common_parameter_specs(n_wheels: int) -> list[VarSpec]:
                 "largest internal (trapezoidal) substep; a communication step h is split into ceil(h / max_internal_step) equal substeps",
                 1e-3, positive=True),
         VarSpec("gravity", "parameter", "Real", "m/s2", "gravitational acceleration (downward)", 9.81, lower=0.0),
+        VarSpec("force_feedthrough", "parameter", "Boolean", "",
+                "optional extension (docs/interface.md): when true, wheel[j].force is the force at the current instant, fmi2DoStep(t, h) ramps it linearly to the value set after the step (wheel[j].force_rate is ignored), the outputs at t + h follow that value directly (gain wheel[i].compliance[j]) and the next fmi2DoStep commits the step with it; false: the standard interface",
+                False),
     ]
     specs += [
         VarSpec(f"wheel[{j}].displacement_start", "parameter", "Real", "m",
@@ -64,6 +67,11 @@ def wheel_io_specs(n_wheels: int, starts: Mapping[str, float]) -> tuple[list[Var
             unit, text = desc[q]
             name = f"wheel[{j}].{q}"
             outputs.append(VarSpec(name, "output", "Real", unit, text.format(j=j), starts.get(name, 0.0)))
+    for i in range(1, n_wheels + 1):
+        outputs += [VarSpec(f"wheel[{i}].compliance[{j}]", "output", "Real", "m/N",
+                            f"d(wheel[{i}].displacement) / d(wheel[{j}].force) at the current communication point with force_feedthrough = true (the end-of-step force's direct gain, <= 0 on the diagonal: the force acts upward; exact, the vehicle is linear); 0 when force_feedthrough = false",
+                            0.0)
+                    for j in range(1, n_wheels + 1)]
     return inputs, outputs
 
 
@@ -121,6 +129,13 @@ class VehicleSlave(SafeSlave):
         self._force_index = {name: j for j, (name, _) in enumerate(self._force_names)}
         # FMU time at which each wheel force was set [s] (NaN: never; the force is then held)
         self._force_set_time = np.full(len(self._force_names), np.nan)
+        # force feedthrough: the pending step (h, forces at its start, x at its end for the
+        # start forces held) waits for its end force; outputs follow the force inputs
+        self._pending: tuple | None = None
+        self._shown_key: bytes | None = None
+        n = len(self._force_names)
+        self._C_names = [f"wheel[{i}].compliance[{j}]" for i in range(1, n + 1) for j in range(1, n + 1)]
+        self._gains: dict = {}
 
     # ------------------------------------------------------------------ subclass API
     @staticmethod
@@ -183,7 +198,87 @@ class VehicleSlave(SafeSlave):
             forces[j] = value + rates[j] * (0.0 if math.isnan(t_set) else t - t_set)
         return forces, rates
 
+    @property
+    def _feedthrough(self) -> bool:
+        return bool(self.values.get("force_feedthrough", False))
+
+    def _forces_now(self) -> np.ndarray:
+        n = self._model.n_wheels
+        out = np.array([float(self.values[name]) for name, _ in self._force_names[:n]])
+        if not np.isfinite(out).all():
+            j = int(np.flatnonzero(~np.isfinite(out))[0])
+            raise ValueError(f"{self._force_names[j][0]} = {out[j]!r} is not a finite number (accepted range (-inf, inf)) [N]")
+        return out
+
+    def _gain(self, h: float, n_sub: int) -> np.ndarray:
+        """d(x at t + h) / d(end-of-step wheel forces) (2 n_dof, n_wheels) for the force
+        ramping linearly over the step: the zero state's response to each unit end force."""
+        key = (float(h), int(n_sub))
+        G = self._gains.get(key)
+        if G is None:
+            model = self._model
+            zero = np.zeros(2 * model.n_dof)
+            f0 = np.zeros(model.n_dof)
+            B = model.input_matrix
+            G = np.column_stack([self._integrator.step(zero, h, f0, -B[:, j], n_sub=n_sub)
+                                 for j in range(model.n_wheels)])
+            if len(self._gains) >= 8:
+                self._gains.clear()
+            self._gains[key] = G
+        return G
+
+    def _start_pending(self, h: float, P0: np.ndarray) -> tuple:
+        """(h, P0, x at t + h with P0 held, gain): the pending step from the committed state."""
+        n_sub = substep_count(h, float(self._params["max_internal_step"]))
+        f0 = self._model.generalised_load(P0)
+        x_held = self._integrator.step(self._x, h, f0, n_sub=n_sub)
+        return (float(h), P0, x_held, self._gain(h, n_sub))
+
+    def _pending_x(self, P1: np.ndarray) -> np.ndarray:
+        h, P0, x_held, G = self._pending
+        return x_held + G @ (P1 - P0)
+
+    def _show_pending(self) -> None:
+        """Outputs at t + h for the wheel forces now set (pending step)."""
+        P1 = self._forces_now()
+        key = P1.tobytes()
+        if key == self._shown_key:
+            return
+        n = self._model.n_dof
+        x = self._pending_x(P1)
+        q, v = x[:n], x[n:]
+        self._write_outputs(q, v, self._model.accelerations(q, v, P1), self.time - self.start_time)
+        C = self._pending[3][list(self._model.wheel_dofs), :].ravel()
+        for name, c in zip(self._C_names, C.tolist()):
+            self.values[name] = c
+        self._shown_key = key
+
+    def _on_step_feedthrough(self, t: float, h: float) -> None:
+        """Commit the pending step with the wheel forces now set, then start [t, t + h] from them."""
+        P = self._forces_now()
+        if self._pending is not None:
+            self._x = self._pending_x(P)
+            self._pending = None
+        self._pending = self._start_pending(h, P)
+        self._shown_key = None
+        n = self._model.n_dof
+        x = self._pending[2]
+        self._write_outputs(x[:n], x[n:], self._model.accelerations(x[:n], x[n:], P), (t + h) - self.start_time)
+        self._shown_key = P.tobytes()
+        C = self._pending[3][list(self._model.wheel_dofs), :].ravel()
+        for name, c in zip(self._C_names, C.tolist()):
+            self.values[name] = c
+
+    def terminate(self):
+        if self._pending is not None:
+            ok, P = self._guard("fmi2Terminate", self._forces_now)
+            if ok:
+                self._x = self._pending_x(P)
+                self._pending = None
+
     def on_step(self, t: float, h: float) -> None:
+        if self._feedthrough:
+            return self._on_step_feedthrough(t, h)
         model = self._model
         n = model.n_dof
         forces, rates = self._forces(t)
@@ -200,25 +295,42 @@ class VehicleSlave(SafeSlave):
         self._write_outputs(q, v, a, (t + h) - self.start_time)
 
     def model_state(self) -> Any:
-        return None if self._x is None else {"x": self._x.copy(), "force_set_time": self._force_set_time.copy()}
+        if self._x is None:
+            return None
+        p = self._pending
+        return {"x": self._x.copy(), "force_set_time": self._force_set_time.copy(),
+                # the pending step (force feedthrough): x is the state at its start
+                "pending": p is not None, "pending_h": p[0] if p else 0.0,
+                "pending_P0": p[1].copy() if p else np.zeros(len(self._force_names))}
 
     def model_layout(self, values: Mapping[str, Any]) -> Any:
-        """x = [q, q'] (2 n_dof) and one set time per wheel force, for the model of ``values``."""
+        """x = [q, q'] (2 n_dof), one set time per wheel force and the pending step, for the
+        model of ``values``."""
         n_dof = self.make_model(values).n_dof
-        return {"x": ("<f8", (2 * n_dof,)), "force_set_time": ("<f8", (len(self._force_names),))}
+        n = ("<f8", (len(self._force_names),))
+        return {"x": ("<f8", (2 * n_dof,)), "force_set_time": n, "pending": "bool", "pending_h": "number",
+                "pending_P0": n}
 
     def restore_model_state(self, state: Any) -> None:
+        self._pending, self._shown_key = None, None
         if state is None:
             self._x = None
             return
         self._ensure_model()  # a state may come from another instance (deserialised)
         self._x = np.array(state["x"], dtype=float)
         self._force_set_time = np.array(state["force_set_time"], dtype=float)
+        if state["pending"]:
+            P0 = np.array(state["pending_P0"], dtype=float)[: self._model.n_wheels]
+            self._pending = self._start_pending(float(state["pending_h"]), P0)
 
     def get_real(self, vrs):
         """In initialisation mode the outputs (notably wheel[j].static_force) follow the parameters."""
         if not self.initialized:
             ok, _ = self._guard("fmi2GetReal (initialisation mode)", self._write_static_outputs)
+            if not ok:
+                return [math.nan] * len(vrs)
+        elif self._pending is not None:
+            ok, _ = self._guard("fmi2GetReal", self._show_pending)
             if not ok:
                 return [math.nan] * len(vrs)
         return super().get_real(vrs)

@@ -422,7 +422,7 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--config", help="scenario TOML file (see examples/ and orchestrator/cosim/scenario.py)")
     r.add_argument("--out", default="results/run", help="output folder (default results/run)")
     r.add_argument("--vehicle", help="vehicle FMU to use instead of the scenario's")
-    r.add_argument("--scheme", help="coupling scheme: jacobi, extrapolated, implicit")
+    r.add_argument("--scheme", help="coupling scheme: auto (default: feedthrough when both FMUs offer it, else implicit), feedthrough, implicit, extrapolated, jacobi")
     r.add_argument("--step", type=_positive_float, help="communication step [s], > 0")
     r.add_argument("--end-time", type=_positive_float, help="end time [s], > 0")
     r.add_argument("--overwrite", action="store_true",

@@ -48,6 +48,22 @@ TRACK_SHARES = tuple(
     + [f"quasi_static.{k}.max_displacement" for k in TRACK_LAYERS] + ["quasi_static.max_subgrade_force"]
 )
 TRACK_GRAVITY_PARAMETERS = ("gravity_reference", "subballast_weight")
+#: the optional force-feedthrough extension (docs/interface.md): a Boolean parameter and, per
+#: pair of wheels / load points, the direct gain of the displacement on the end-of-step force
+FEEDTHROUGH_PARAMETER = "force_feedthrough"
+
+
+def compliance_names(group: str, n: int) -> list[str]:
+    """``group[i].compliance[j]``, i, j = 1..n, row by row."""
+    return [f"{group}[{i}].compliance[{j}]" for i in range(1, n + 1) for j in range(1, n + 1)]
+
+
+def has_feedthrough(slave: FmuSlave, group: str, n: int) -> bool:
+    """True when the FMU offers the force-feedthrough extension for n wheels / load points
+    and interpolates its inputs (the extension ramps the force over the step)."""
+    v = slave.variables.get(FEEDTHROUGH_PARAMETER)
+    return (v is not None and v.type == "Boolean" and v.causality == "parameter"
+            and slave.can_interpolate_inputs and not slave.missing(compliance_names(group, n)))
 
 
 def indexed_count(names, group: str, quantities) -> int:
@@ -138,6 +154,9 @@ class CoupledFmus:
         self.ch_probe = tr.channel(TRACK_PROBES)
         self.ch_env = tr.channel(TRACK_ENVELOPES)
         self.ch_lderiv = tr.channel([f"load[{j}].x" for j in w] + [f"load[{j}].force" for j in w])
+        self.ch_final = tr.channel([f"load[{j}].{q}" for j in w for q in ("displacement", "velocity")]
+                                   + list(TRACK_PROBES))
+        self._probes = None  # (k, probe values) of the last final read
         self.track_ramps = interpolate_inputs and tr.can_interpolate_inputs
         self.vehicle_ramps = interpolate_inputs and v.can_interpolate_inputs
         self._load_buf = np.zeros(2 * n)
@@ -147,6 +166,10 @@ class CoupledFmus:
         self._z0_last = None  # (profile, x_w, profile(x_w)) of the last read
         #: what the run should report about its FMUs (built from other sources than the checkout)
         self.warnings = [w for w in (staleness(vehicle_path), staleness(track_path)) if w]
+        #: both FMUs offer the force-feedthrough extension and ramp their inputs
+        self.supports_feedthrough = (interpolate_inputs and has_feedthrough(v, "wheel", n)
+                                     and has_feedthrough(tr, "load", n))
+        self.feedthrough = False  # set by enable_feedthrough before the initialisation
 
     @property
     def time(self) -> float:
@@ -238,6 +261,61 @@ class CoupledFmus:
         self.current = self._read()
         return self.current
 
+    # ------------------------------------------------------------------ force feedthrough
+    def enable_feedthrough(self) -> dict:
+        """Use the FMUs' force-feedthrough extension (call before the initialisation; the
+        parameter ``force_feedthrough`` is then set true on both): channels of the batched
+        reads. Returns the parameter to add to both FMUs' parameter sets."""
+        if not self.supports_feedthrough:
+            raise ValueError("the force-feedthrough coupling needs both FMUs to offer the force_feedthrough "
+                             "extension and to interpolate their inputs (docs/interface.md)")
+        n, w = self.n, range(1, self.n + 1)
+        v, tr = self.vehicle, self.track
+        self.ch_wout_c = v.channel([f"wheel[{j}].{q}" for j in w for q in ("displacement", "velocity", "x")]
+                                   + compliance_names("wheel", n))
+        self.ch_rail_c = tr.channel([f"load[{j}].displacement" for j in w] + compliance_names("load", n))
+        self.ch_lforce = tr.channel([f"load[{j}].force" for j in w])
+        self.feedthrough = True
+        return {FEEDTHROUGH_PARAMETER: True}
+
+    def start_feedthrough(self, P0: np.ndarray) -> None:
+        """Forces P0 [N] on both FMUs (the force at the current instant) and the load points'
+        speed (constant: set once)."""
+        self.vehicle.set(self.ch_wforce, P0)
+        self.track.set(self.ch_lforce, P0)
+        if self.track_ramps:
+            self.track.set_derivatives(self.ch_lx, np.full(self.n, self.speed))
+
+    def step_held(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Force feedthrough: doStep both FMUs from t (the forces now set are those at t, held
+        until the end force is set) and read, at t + h, the contact compression delta_h at the
+        held force [m], the compliance S = -d(delta)/d(P_end) (n x n) [m/N] and the wheel
+        positions [m]. Four FMI calls besides the two doSteps."""
+        t, n = self.time, self.n
+        self.vehicle.do_step(t, self.h)
+        self.track.do_step(t, self.h)
+        self.k += 1
+        wo = self.vehicle.get(self.ch_wout_c)
+        x_w = wo[2:3 * n:3]
+        self.track.set(self.ch_lx, x_w)
+        ro = self.track.get(self.ch_rail_c)
+        delta = wo[0:3 * n:3] - ro[:n] - self._irregularity(x_w)
+        S = ro[n:].reshape(n, n) - wo[3 * n:].reshape(n, n)
+        return delta, S, x_w
+
+    def set_end_forces(self, P: np.ndarray) -> Interface:
+        """Force feedthrough: set the end-of-step forces P [N] on both FMUs and read the
+        interface (and the track probes) at t + h once."""
+        self.vehicle.set(self.ch_wforce, P)
+        self.track.set(self.ch_lforce, P)
+        wo = self.vehicle.get(self.ch_wout)
+        z_w, v_w, x_w = wo[0::3], wo[1::3], wo[2::3]
+        n = self.n
+        fo = self.track.get(self.ch_final)  # load[j].x are already at x_w (step_held)
+        self._probes = (self.k, fo[2 * n:])
+        self.current = Interface(z_w, v_w, x_w, fo[0:2 * n:2], fo[1:2 * n:2], self._irregularity(x_w))
+        return self.current
+
     def save(self):
         return (self.vehicle.get_state(), self.track.get_state(), self.k, self.current)
 
@@ -246,6 +324,7 @@ class CoupledFmus:
         self.vehicle.set_state(sv)
         self.track.set_state(st)
         self.k, self.current = k, cur
+        self._probes = None
 
     def free(self, saved) -> None:
         self.vehicle.free_state(saved[0])
@@ -277,6 +356,10 @@ class CoupledFmus:
         return problems
 
     def probes(self) -> np.ndarray:
+        """Track probe outputs at the current time (from the last final read when it was at
+        this communication point)."""
+        if self._probes is not None and self._probes[0] == self.k:
+            return self._probes[1].copy()
         return self.track.get(self.ch_probe)
 
     def envelopes(self) -> dict:

@@ -18,6 +18,14 @@ t_n+1:
   kept current by secant updates. Second order, stable at steps several times larger than
   Jacobi's; with FMUs that interpolate their inputs and one internal step per communication
   step it solves the same discrete equations as the monolithic reference.
+- ``feedthrough``: the same trapezoidal coupling without rollback, for FMUs with the
+  force-feedthrough extension (docs/interface.md): both FMUs step once with the force held,
+  the master reads the interface and the FMUs' exact compliance to the end-of-step force,
+  solves the n_w x n_w Hertz equations P = Hertz(delta_h - S (P - P_h)) by Newton, sets P and
+  reads the interface once more (the check: the residual is at round-off). One FMU step pair
+  and nine FMI calls per communication step.
+- ``auto`` (the default): ``feedthrough`` when both FMUs offer the extension and interpolate
+  their inputs, else ``implicit`` (:func:`scheme_for`, the one place that decides).
 """
 from __future__ import annotations
 
@@ -192,6 +200,73 @@ class Implicit(CouplingScheme):
         return self._accept(P_next)
 
 
+@dataclass
+class Feedthrough(CouplingScheme):
+    """Trapezoidal coupling through the FMUs' force feedthrough: one step pair, no rollback."""
+
+    #: residual of the final interface against Hertz, relative to the largest static wheel
+    #: load, above which the run warns [-] (the FMUs' end-of-step map is affine: round-off)
+    check_tol: float = 1e-9
+    newton_tol: float = 1e-13   # Newton on the interface model, relative [-]
+    max_newton: int = 30
+    name: str = field(default="feedthrough", init=False)
+    default_step: float = field(default=1.5e-4, init=False)
+
+    def step_for(self, sc) -> float:
+        """The implicit scheme's step (the same discrete equations)."""
+        return Implicit().step_for(sc)
+
+    def start(self, sys, P0):
+        super().start(sys, P0)
+        self.stats.update(steps=0, newton_iterations=0, max_residual=0.0, not_converged=0, over_check=0)
+        self.scale = float(np.max(sys.static_forces))
+        self.eye = np.eye(len(P0))
+        sys.start_feedthrough(self.P)
+
+    def warnings(self) -> list[str]:
+        out = []
+        if self.stats.get("over_check", 0):
+            out.append(f"the feedthrough scheme's final contact residual exceeded {self.check_tol:g} of the largest "
+                       f"static wheel load in {self.stats['over_check']} of {self.stats['steps']} steps (max "
+                       f"{self.stats['max_residual']:.3g}): an FMU's outputs are not affine in its end-of-step force "
+                       f"as its compliance outputs say")
+        if self.stats.get("not_converged", 0):
+            out.append(f"the feedthrough scheme's Newton iteration did not converge in {self.stats['not_converged']} "
+                       f"steps ({self.max_newton} iterations)")
+        return out
+
+    def solve_contact(self, contact, delta_h, S, P_h, P_guess) -> tuple[np.ndarray, int, bool]:
+        """P >= 0 with P = Hertz(delta_h - S (P - P_h)) by Newton (Jacobian I + diag(k_H) S):
+        (P, iterations, converged)."""
+        P = np.maximum(0.0, P_guess)
+        eye, tol = self.eye, self.newton_tol * self.scale
+        for it in range(1, self.max_newton + 1):
+            delta = delta_h - S @ (P - P_h)
+            r = P - contact.force_from_penetration(delta)
+            J = eye + contact.stiffness_from_penetration(delta)[:, None] * S
+            P_new = np.maximum(0.0, P - np.linalg.solve(J, r))
+            if float(np.max(np.abs(P_new - P))) <= tol:
+                return P_new, it, True
+            P = P_new
+        return P, self.max_newton, False
+
+    def advance(self, sys):
+        P_h = self.P
+        delta_h, S, _ = sys.step_held()
+        guess = 2.0 * self.P - self.P_prev
+        P, it, ok = self.solve_contact(sys.contact, delta_h, S, P_h, guess)
+        itf = sys.set_end_forces(P)
+        res = float(np.max(np.abs(P - sys.contact.force_from_penetration(itf.delta)))) / self.scale
+        st = self.stats
+        st["fmu_steps"] += 1
+        st["steps"] += 1
+        st["newton_iterations"] += it
+        st["not_converged"] += 0 if ok else 1
+        st["max_residual"] = max(st["max_residual"], res)
+        st["over_check"] += res > self.check_tol
+        return self._accept(P)
+
+
 def shortest_wavelength(sc) -> float | None:
     """Shortest wavelength [m] of a smooth excitation: FRA irregularity faded in at the start
     (its lambda_min) or no irregularity (the sleeper spacing); None when the excitation may be
@@ -209,13 +284,33 @@ def shortest_wavelength(sc) -> float | None:
 
 SCHEMES = {cls.name if isinstance(cls.name, str) else "implicit": cls for cls in (Jacobi, Extrapolated)}
 SCHEMES["implicit"] = Implicit
+SCHEMES["feedthrough"] = Feedthrough
+#: the default: feedthrough when both FMUs can, else implicit (scheme_for)
+AUTO = "auto"
+SCHEME_NAMES = sorted(SCHEMES) + [AUTO]
 
 
 def make_scheme(name: str) -> CouplingScheme:
+    """The scheme called ``name``; ``auto`` gives the implicit scheme (its step is the same
+    as feedthrough's; which of the two runs is decided by :func:`scheme_for` on the FMUs)."""
     try:
-        return SCHEMES[name]()
+        return SCHEMES["implicit" if name == AUTO else name]()
     except KeyError:
-        raise ValueError(f"unknown coupling scheme {name!r}; choose one of {sorted(SCHEMES)}") from None
+        raise ValueError(f"unknown coupling scheme {name!r}; choose one of {SCHEME_NAMES}") from None
+
+
+def scheme_for(name: str, sys: CoupledFmus) -> CouplingScheme:
+    """The scheme a run uses for the loaded FMUs: ``auto`` is ``feedthrough`` when both FMUs
+    offer the force-feedthrough extension and interpolate their inputs, else ``implicit``;
+    ValueError when ``feedthrough`` is asked for and they do not."""
+    if name == AUTO:
+        name = "feedthrough" if sys.supports_feedthrough else "implicit"
+    scheme = make_scheme(name)
+    if scheme.name == "feedthrough" and not sys.supports_feedthrough:
+        raise ValueError("scheme = 'feedthrough' needs both FMUs to offer the force_feedthrough extension "
+                         "(docs/interface.md) and interpolate their inputs (interpolate_inputs = true); "
+                         "use scheme = 'implicit' or 'auto'")
+    return scheme
 
 
 def default_step(name: str) -> float:

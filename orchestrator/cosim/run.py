@@ -18,7 +18,7 @@ from threadpoolctl import threadpool_limits
 
 from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus
-from orchestrator.cosim.coupling import make_scheme, shortest_wavelength
+from orchestrator.cosim.coupling import scheme_for, shortest_wavelength
 from orchestrator.cosim.fmu_io import check_parameter_values, file_sha256, parameter_values, read_description
 from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
 from orchestrator.cosim.recording import Recorder
@@ -180,10 +180,14 @@ def _run(sc: Scenario, progress: bool, stop: StopRequest) -> Result:
     contact = HertzContact(c_h)
     length, zone = track_geometry(sc)
     base_profile = make_profile(sc, length)
-    scheme = make_scheme(sc.scheme)
     h = sc.comm_step
     sysf = CoupledFmus(Path(sc.track_fmu), Path(sc.vehicle_fmu), contact, base_profile, h,
                        interpolate_inputs=sc.interpolate_inputs)
+    try:
+        scheme = scheme_for(sc.scheme, sysf)
+    except Exception:
+        sysf.close()
+        raise
     # the BLAS libraries the FMUs loaded when they were instantiated (scipy's, for the track)
     # are limited too: threadpoolctl limits only those loaded when the limit is set
     blas = threadpool_limits(limits=1, user_api="blas")
@@ -200,11 +204,13 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
     status, reason = "completed", ""
     try:
         vehicle_set = _with_internal_step(sc, sc.vehicle_parameters, h, sysf.vehicle)
+        extension = sysf.enable_feedthrough() if scheme.name == "feedthrough" else {}
+        vehicle_set = dict(vehicle_set, **extension)
         offsets = sysf.enter_initialization(vehicle_set)
         plan = plan_pass(sc, offsets, length, zone)
         vehicle_set = dict(vehicle_set, x0=plan.x0, speed=sc.speed)
         sysf.profile = ramped(sc, base_profile, plan.x0)
-        track_set = _with_internal_step(sc, sc.track_parameters, h)
+        track_set = dict(_with_internal_step(sc, sc.track_parameters, h), **extension)
         itf = sysf.initialize(track_set, plan.x0, sc.speed)
         track_set = dict(track_set, start_static=True)
         P = sysf.forces(itf)

@@ -3,7 +3,8 @@
 TOML schema (every key optional; defaults reproduce the paper's scenario: HMA-RFI-type asphalt
 sub-ballast track, ALn 668 at 90 km/h, FRA class 6)::
 
-    scheme = "implicit"        # jacobi | extrapolated | implicit
+    scheme = "auto"            # auto | feedthrough | implicit | extrapolated | jacobi; auto:
+                               # feedthrough when both FMUs offer it, else implicit
     step = 2e-3                # communication step [s]; default: jacobi 1e-5, extrapolated 1e-4,
                                # implicit 1.5e-4, or for smooth excitation 20 steps per shortest
                                # wavelength up to 2e-3 (orchestrator/cosim/coupling.py)
@@ -54,7 +55,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from orchestrator.cosim.coupling import SCHEMES, make_scheme
+from orchestrator.cosim.coupling import AUTO, SCHEME_NAMES, make_scheme
 
 DEFAULT_N_SLEEPERS = 160
 MODES_PER_SLEEPER = 4  # default K/N and K~/N of a scenario (see Scenario.__post_init__)
@@ -83,7 +84,7 @@ class Scenario:
     vehicle_parameters: dict = field(default_factory=dict)
     speed: float = 25.0
     x0: float | None = None
-    scheme: str = "implicit"
+    scheme: str = AUTO
     step: float | None = None
     end_time: float | None = None
     margin: float = 5.0
@@ -110,8 +111,8 @@ class Scenario:
     def comm_step(self) -> float:
         if self.step is not None:
             return self.step
-        if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme = {self.scheme!r} is not one of {sorted(SCHEMES)}")
+        if self.scheme not in SCHEME_NAMES:
+            raise ValueError(f"scheme = {self.scheme!r} is not one of {SCHEME_NAMES}")
         return make_scheme(self.scheme).step_for(self)
 
     def with_(self, **changes) -> "Scenario":
@@ -119,8 +120,8 @@ class Scenario:
 
     def check(self) -> None:
         """Raise ValueError (naming the key and the accepted range) for bad values."""
-        if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme = {self.scheme!r} is not one of {sorted(SCHEMES)}")
+        if self.scheme not in SCHEME_NAMES:
+            raise ValueError(f"scheme = {self.scheme!r} is not one of {SCHEME_NAMES}")
         _positive("vehicle.speed", self.speed, "m/s")
         _positive("step", self.comm_step, "s")
         _positive("output.interval", self.output_interval, "s")

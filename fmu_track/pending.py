@@ -1,0 +1,151 @@
+"""A track step whose end-of-step load is not known yet (the force-feedthrough extension).
+
+The loads move at their speeds V_j and their forces ramp linearly from P0 (at t) to P1 (at
+t + h). The track is linear and Newmark average acceleration is linear in the end-of-step
+load vector, so the end state is exactly affine in P1. With one internal step:
+
+    a1 = a_free + A_G P1,   u1 = u_p + h^2/4 a1,   v1 = v_p + h/2 a1
+
+with u_p = u0 + h v0 + h^2/4 a0, v_p = v0 + h/2 a0 (a0 restarted for the force at t),
+a_free = S^-1 (-C v_p - K u_p), S = M + h/2 C + h^2/4 K, and the columns of A_G the solves
+S^-1 f_j of the unit load vectors f_j = Y(x_j(t + h)) (rail modal part): one multi-RHS solve
+per step. The rail displacement at positions x_out then changes with P1 by the compliance
+Y(x_out) h^2/4 A_G,r [m/N]. With several internal steps the pending step is re-run for the
+end force it is evaluated at (exact, slower), and the compliance is the response of a zero
+state to a unit end force.
+
+Physics only (no FMI import): the FMU slave (railtrack_track.py) holds one PendingStep
+between fmi2DoStep and the commit at the next doStep.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from fmu_track.model import Envelope, TrackModel, TrackState
+
+
+class PendingStep:
+    """The step from the committed state ``s0`` at t over h [s] in ``nsub`` internal steps.
+
+    ``f_prev``: the load vector the committed state was integrated with [N] (its acceleration
+    is restarted for the load at t); ``env0``: the envelope up to t; ``x``, ``V``: load
+    positions at t [m] and speeds [m/s]; ``P0``: forces at t [N]; ``zone_fn(state) ->
+    (zone values, probe values)`` (the slave's zone evaluation, with its reference offset).
+    """
+
+    def __init__(self, model: TrackModel, s0: TrackState, f_prev: np.ndarray, env0: Envelope,
+                 x: np.ndarray, V: np.ndarray, P0: np.ndarray, h: float, nsub: int, zone_fn):
+        self.m, self.s0, self.f_prev, self.env0 = model, s0, f_prev, env0
+        self.x, self.V, self.P0 = (np.array(a, dtype=float) for a in (x, V, P0))
+        self.h, self.nsub, self.zone_fn = float(h), int(nsub), zone_fn
+        self.x1 = self.x + self.V * self.h if self.nsub == 1 else self.x + self.V * (self.nsub * (self.h / self.nsub))
+        self._affine = self._affine_map() if self.nsub == 1 else None
+        self._eval = None   # (key, state, f1): the end state at the force last evaluated
+        self._zone = None   # (key, envelope, probe values)
+        self._gain_r = None  # general path: rail modal response to unit end forces (K, n_loads)
+
+    # ------------------------------------------------------------------ one internal step
+    def _restart(self) -> tuple[np.ndarray, TrackState]:
+        """Load vector at t and the committed state with its acceleration for that load."""
+        m = self.m
+        f0 = m.load_vector(self.x, self.P0)
+        s = self.s0
+        return f0, TrackState(s.u, s.v, s.a + (f0 - self.f_prev) / m.mass)
+
+    def _inside(self) -> np.ndarray:
+        return (self.x1 >= 0.0) & (self.x1 <= self.m.l)
+
+    def _affine_map(self):
+        """(u_p, v_p, a_free, A_G): one condensed solve with 1 + n_loads right-hand sides."""
+        m, h = self.m, self.h
+        _, s = self._restart()
+        up = s.u + h * s.v + 0.25 * h * h * s.a
+        vp = s.v + 0.5 * h * s.a
+        R = np.zeros((m.n, 1 + self.x.size))
+        R[:, 0] = -m.dc * vp - m.dk * up - m.generalised_element_force(up, vp)
+        # a load outside the track must carry no force (checked at the commit): no column
+        R[m.sl_r, 1:] = (m.rail_modes_at(self.x1) * self._inside()[:, None]).T
+        A = m._condensed(h).solve(R)
+        return up, vp, A[:, 0].copy(), np.ascontiguousarray(A[:, 1:])
+
+    # ------------------------------------------------------------------ any step count
+    def _run(self, P1: np.ndarray, s: TrackState | None = None, P0: np.ndarray | None = None, zone: bool = True):
+        """The step re-run with the force ramping to P1 (the FMU's plain substep loop):
+        (end state, end load vector, envelope, probe values)."""
+        m, h, n = self.m, self.h, self.nsub
+        if s is None:
+            _, s = self._restart()
+        P0 = self.P0 if P0 is None else P0
+        R = (P1 - P0) / h
+        dt = h / n
+        env, pvals, f = self.env0.copy(), None, None
+        for i in range(1, n + 1):
+            f = m.load_vector(self.x + self.V * (i * dt), P0 + R * (i * dt))
+            s = m.step(s, dt, f)
+            if zone:
+                zvals, pvals = self.zone_fn(s)
+                env.update_from(*zvals)
+        return s, f, env, pvals
+
+    # ------------------------------------------------------------------ evaluation at P1
+    def state_at(self, P1: np.ndarray) -> tuple[TrackState, np.ndarray]:
+        """End state at t + h and end load vector for the end forces P1 [N] (cached)."""
+        P1 = np.asarray(P1, dtype=float)
+        key = P1.tobytes()
+        if self._eval is None or self._eval[0] != key:
+            if self._affine is not None:
+                up, vp, a_free, AG = self._affine
+                h = self.h
+                a1 = a_free + AG @ P1
+                s1 = TrackState(up + 0.25 * h * h * a1, vp + 0.5 * h * a1, a1)
+                f1 = self.m.load_vector(self.x1, P1)
+            else:
+                s1, f1, env, pvals = self._run(P1)
+                self._zone = (key, env, pvals)
+            self._eval = (key, s1, f1)
+        return self._eval[1], self._eval[2]
+
+    def zone_at(self, P1: np.ndarray) -> tuple[Envelope, tuple]:
+        """Envelope up to t + h and probe values at t + h for the end forces P1 (cached)."""
+        P1 = np.asarray(P1, dtype=float)
+        key = P1.tobytes()
+        if self._zone is None or self._zone[0] != key:
+            s1, _ = self.state_at(P1)
+            if self._zone is None or self._zone[0] != key:  # the general path filled it
+                zvals, pvals = self.zone_fn(s1)
+                env = self.env0.copy()
+                env.update_from(*zvals)
+                self._zone = (key, env, pvals)
+        return self._zone[1], self._zone[2]
+
+    def commit(self, P1: np.ndarray, names=None) -> tuple[TrackState, np.ndarray, Envelope, tuple]:
+        """(state, load vector, envelope, probe values) at t + h for the end forces P1;
+        ValueError for a non-zero force outside the track or a non-finite state (``names``:
+        the (position, force) input names per load, for the message)."""
+        self.m.check_loads(self.x1, P1, names=names)
+        s1, f1 = self.state_at(P1)
+        env, pvals = self.zone_at(P1)
+        if not (np.isfinite(s1.u).all() and np.isfinite(s1.a).all()):
+            i = int(np.flatnonzero(~(np.isfinite(s1.u) & np.isfinite(s1.a)))[0])
+            raise ValueError(f"the track state became non-finite (degree of freedom {i}): numerical blow-up")
+        return s1, f1, env, pvals
+
+    def compliance(self, Y_out: np.ndarray) -> np.ndarray:
+        """d(rail displacement at the positions of the rows of Y_out (n_out, K)) / d(P1)
+        [m/N], (n_out, n_loads): exact for the affine end-of-step map."""
+        m, h = self.m, self.h
+        if self._affine is not None:
+            return Y_out @ (0.25 * h * h * self._affine[3][m.sl_r])
+        if self._gain_r is None:  # the homogeneous response: zero state, zero start force, unit end force
+            nl = self.x.size
+            gain = np.zeros((m.K, nl))
+            zero = m.zero_state()
+            inside = self._inside()
+            for j in range(nl):
+                if inside[j]:
+                    e = np.zeros(nl)
+                    e[j] = 1.0
+                    s, _, _, _ = self._run(e, s=zero, P0=np.zeros(nl), zone=False)
+                    gain[:, j] = s.u[m.sl_r]
+            self._gain_r = gain
+        return Y_out @ self._gain_r
