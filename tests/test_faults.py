@@ -213,7 +213,7 @@ def test_a_vehicle_that_does_not_restore_its_state_is_refused_by_the_implicit_sc
     fmu = build_fmu(script, tmp_path / "stateless.fmu", [package_dir(fmu_common), package_dir(fmu_vehicle)],
                     RailtrackVehicleSprung.variable_specs(config), config)
     sc = _scenario(tmp_path, fmu_dir, vehicle=str(fmu))
-    res = _railtrack("run", "--config", sc, "--out", tmp_path / "run", "--quiet")
+    res = _railtrack("run", "--config", sc, "--out", tmp_path / "run", "--quiet", "--scheme", "implicit")
     assert res.returncode == 2 and "does not restore its state" in res.stderr, res.stderr
     assert "--scheme extrapolated" in res.stderr and "--handle-state" in res.stderr
     ok = _railtrack("run", "--config", sc, "--out", tmp_path / "run2", "--quiet", "--scheme", "extrapolated",
