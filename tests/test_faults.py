@@ -254,7 +254,7 @@ def test_non_convergence_is_a_warning_with_its_count_and_worst_residual(fmu_dir,
     monkeypatch.setitem(coupling.SCHEMES, "implicit", partial(coupling.Implicit, max_iter=1, tol=1e-14))
     sc = Scenario(track_fmu=str(fmu_dir / "track.fmu"), vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
                   track_parameters={"n_sleepers": 60}, irregularity=IrregularityConfig(kind="none"),
-                  end_time=0.01, plots=False)
+                  end_time=0.01, plots=False, scheme="implicit")
     s = run(sc).summary
     assert s["status"] == "completed_with_warnings"
     n = s["coupling_stats"]["not_converged"]

@@ -140,8 +140,11 @@ def test_model_description_is_the_code_table(fmus, which):
     assert list(mvs) == [s.name for s in specs]
     for s in specs:
         v = mvs[s.name]
-        assert (v.causality, v.variability, v.unit) == (s.causality, s.variability, s.unit), s.name
-        assert float(v.start) == pytest.approx(s.start, rel=1e-12, abs=1e-300), s.name
+        assert (v.causality, v.variability, v.unit or "") == (s.causality, s.variability, s.unit), s.name
+        if s.type == "Boolean":
+            assert v.type == "Boolean" and v.start == ("true" if s.start else "false"), s.name
+        else:
+            assert float(v.start) == pytest.approx(s.start, rel=1e-12, abs=1e-300), s.name
 
 
 @pytest.mark.fmu
