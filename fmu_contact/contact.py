@@ -124,6 +124,13 @@ class HertzContact:
         np.multiply(out, 1.5 * self.c_h, out=out)
         return out
 
+    def force_and_stiffness(self, delta) -> tuple[np.ndarray, np.ndarray]:
+        """(P [N], dP/d(delta) [N/m]) at the compression ``delta`` [m]: the two above with
+        one square root (a Newton iteration needs both)."""
+        d = np.maximum(delta, 0.0)
+        root = np.sqrt(d)
+        return self.c_h * d * root, (1.5 * self.c_h) * root
+
     def stiffness(self, z_wheel, z_rail, z_irr, out: np.ndarray | None = None) -> np.ndarray:
         """Tangent stiffness dP/d(delta) [N/m] at the current state (0 in separation).
 

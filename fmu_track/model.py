@@ -209,7 +209,7 @@ class SleeperModes:
         cols, sg, rep = self.unfold
         z = self.phi0.T @ y
         out = np.zeros((self.K,) + z.shape[1:])
-        out[cols] = z[rep] * (sg if z.ndim == 1 else sg[:, None])
+        out[cols] = np.take(z, rep, axis=0) * (sg if z.ndim == 1 else sg[:, None])
         return out
 
     def rows(self, idx) -> "SleeperModes":
@@ -738,6 +738,25 @@ class _Condensed:
             a[m.sl_3] = w_3 + self.e_3 * self.d3 * ab[N:]
         return a
 
+    def solve_rail(self, r_r: np.ndarray) -> np.ndarray:
+        """:meth:`solve` for right-hand sides (n, m) that are zero outside the rail modal
+        block, given by that block ``r_r`` (K, m): the point-load vectors (the terms of the
+        zero blocks dropped; equal to solve to round-off)."""
+        m, N = self.m, self.m.N
+        if getattr(self, "_A_inv_s", None) is None:
+            self._A_inv_s = np.ascontiguousarray(self.A_inv[:, :N])
+        w_r = self.Sinv_r @ r_r
+        ab = self._A_inv_s @ (self.e_p * m.phi_op.dot(w_r))
+        a = np.empty((m.n,) + r_r.shape[1:])
+        a[m.sl_s] = ab[:N]
+        a[m.sl_b] = ab[N:]
+        a[m.sl_r] = w_r + self.e_p * (self.Sinv_r @ m.phi_op.tdot(ab[:N]))
+        if m.asphalt:
+            a[m.sl_3] = self.e_3 * (self.Sinv_3 @ m.psi_op.tdot(ab[N:]))
+        else:
+            a[m.sl_3] = self.e_3 * self.d3 * ab[N:]
+        return a
+
 
 def _modal_block(op: SleeperModes, D: np.ndarray, e: float):
     """(D + e Phi'Phi)^-1 as an operator (K x K) and Phi (D + e Phi'Phi)^-1 Phi' (N x N), for
@@ -815,6 +834,11 @@ class _RowSparse:
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         if x.ndim == 1:
             return np.einsum("ij,ij->i", self.vals, x[self.cols])
+        if x.shape[1] <= 8:  # few columns: column by column is faster than the 2-D gathers
+            out = np.empty((self.shape[0], x.shape[1]))
+            for j in range(x.shape[1]):
+                out[:, j] = np.einsum("ij,ij->i", self.vals, x[:, j][self.cols])
+            return out
         out = self.vals[:, 0, None] * x[self.cols[:, 0]]  # slot by slot: no (n, w, m) temporary
         for j in range(1, self.cols.shape[1]):
             out += self.vals[:, j, None] * x[self.cols[:, j]]

@@ -8,8 +8,8 @@ load vector, so the end state is exactly affine in P1. With one internal step:
 
 with u_p = u0 + h v0 + h^2/4 a0, v_p = v0 + h/2 a0 (a0 restarted for the force at t),
 a_free = S^-1 (-C v_p - K u_p), S = M + h/2 C + h^2/4 K, and the columns of A_G the solves
-S^-1 f_j of the unit load vectors f_j = Y(x_j(t + h)) (rail modal part): one multi-RHS solve
-per step. The rail displacement at positions x_out then changes with P1 by the compliance
+S^-1 f_j of the unit load vectors f_j = Y(x_j(t + h)) (rail modal part): one solve and one
+multi-RHS solve of the point-load vectors per step. The rail displacement at positions x_out then changes with P1 by the compliance
 Y(x_out) h^2/4 A_G,r [m/N]. With several internal steps the pending step is re-run for the
 end force it is evaluated at (exact, slower), and the compliance is the response of a zero
 state to a unit end force.
@@ -61,12 +61,11 @@ class PendingStep:
         _, s = self._restart()
         up = s.u + h * s.v + 0.25 * h * h * s.a
         vp = s.v + 0.5 * h * s.a
-        R = np.zeros((m.n, 1 + self.x.size))
-        R[:, 0] = -m.dc * vp - m.dk * up - m.generalised_element_force(up, vp)
+        cond = m._condensed(h)
+        a_free = cond.solve(-m.dc * vp - m.dk * up - m.generalised_element_force(up, vp))
         # a load outside the track must carry no force (checked at the commit): no column
-        R[m.sl_r, 1:] = (m.rail_modes_at(self.x1) * self._inside()[:, None]).T
-        A = m._condensed(h).solve(R)
-        return up, vp, A[:, 0].copy(), np.ascontiguousarray(A[:, 1:])
+        Y1 = m.rail_modes_at(self.x1) * self._inside()[:, None]
+        return up, vp, a_free, cond.solve_rail(np.ascontiguousarray(Y1.T))
 
     # ------------------------------------------------------------------ any step count
     def _run(self, P1: np.ndarray, s: TrackState | None = None, P0: np.ndarray | None = None, zone: bool = True):

@@ -139,3 +139,17 @@ def test_contact_monitor_initial_state_and_validation():
         mon.update([True, True], -1.0)
     with pytest.raises(ValueError, match="n_wheels"):
         ContactMonitor(0)
+
+
+def test_force_and_stiffness_are_the_force_and_its_derivative():
+    import numpy as np
+
+    from fmu_contact.contact import HertzContact
+
+    c = HertzContact(8.7e10)
+    d = np.array([-1e-5, 0.0, 3e-5, 1.2e-4])
+    F, k = c.force_and_stiffness(d)
+    assert np.array_equal(F, c.force_from_penetration(d)) or np.allclose(F, c.force_from_penetration(d), rtol=1e-15)
+    h = 1e-9
+    fd = (c.force_from_penetration(d + h) - c.force_from_penetration(d - h)) / (2 * h)
+    assert np.allclose(k[2:], fd[2:], rtol=1e-6) and np.all(k[:2] == 0.0)

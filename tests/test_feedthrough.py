@@ -328,3 +328,20 @@ def test_a_vehicle_fmu_without_the_extension_runs_the_implicit_scheme_as_before(
     assert np.array_equal(auto.contact_forces(), implicit.contact_forces())
     with pytest.raises(ValueError, match="force_feedthrough extension"):
         run(sc.with_(scheme="feedthrough"))
+
+
+def test_the_point_load_solve_equals_the_general_condensed_solve():
+    """_Condensed.solve_rail (right-hand sides with only a rail block, the point loads) against
+    _Condensed.solve of the full vectors, for both layer-3 variants, several columns."""
+    from fmu_track.model import TrackModel, TrackParameters
+
+    rng = np.random.default_rng(3)
+    for layer in (1, 2):
+        m = TrackModel(TrackParameters(layer=layer, **TRACK))
+        c = m._condensed(1e-3)
+        Y = m.rail_modes_at(rng.uniform(0, m.l, 4)).T
+        R = np.zeros((m.n, 4))
+        R[m.sl_r] = Y
+        full = c.solve(R)
+        assert np.max(np.abs(c.solve_rail(Y) - full)) <= 1e-12 * np.max(np.abs(full))
+        assert np.max(np.abs(c.solve(R[:, :1])[:, 0] - full[:, 0])) <= 1e-12 * np.max(np.abs(full))

@@ -236,18 +236,17 @@ class Feedthrough(CouplingScheme):
         return out
 
     def solve_contact(self, contact, delta_h, S, P_h, P_guess) -> tuple[np.ndarray, int, bool]:
-        """P >= 0 with P = Hertz(delta_h - S (P - P_h)) by Newton (Jacobian I + diag(k_H) S):
-        (P, iterations, converged)."""
+        """P >= 0 with P = Hertz(delta_h - S (P - P_h)) by Newton (Jacobian I + diag(k_H) S),
+        to a residual of newton_tol of the largest static load: (P, Newton steps, converged)."""
         P = np.maximum(0.0, P_guess)
+        b = delta_h + S @ P_h  # delta(P) = b - S P
         eye, tol = self.eye, self.newton_tol * self.scale
-        for it in range(1, self.max_newton + 1):
-            delta = delta_h - S @ (P - P_h)
-            r = P - contact.force_from_penetration(delta)
-            J = eye + contact.stiffness_from_penetration(delta)[:, None] * S
-            P_new = np.maximum(0.0, P - np.linalg.solve(J, r))
-            if float(np.max(np.abs(P_new - P))) <= tol:
-                return P_new, it, True
-            P = P_new
+        for it in range(self.max_newton):
+            F, k = contact.force_and_stiffness(b - S @ P)
+            r = P - F
+            if np.abs(r).max() <= tol:
+                return P, it, True
+            P = np.maximum(0.0, P - np.linalg.solve(eye + k[:, None] * S, r))
         return P, self.max_newton, False
 
     def advance(self, sys):
