@@ -199,7 +199,8 @@ class SleeperModes:
         if self.fold is None:
             return self.dense @ X
         order, sg, starts = self.fold
-        Xs = X[order] * (sg if X.ndim == 1 else sg[:, None])
+        Xs = np.take(X, order, axis=0)
+        Xs *= sg if X.ndim == 1 else sg[:, None]
         return self.phi0 @ np.add.reduceat(Xs, starts, axis=0)
 
     def tdot(self, y: np.ndarray) -> np.ndarray:

@@ -129,6 +129,26 @@ class PendingStep:
             raise ValueError(f"the track state became non-finite (degree of freedom {i}): numerical blow-up")
         return s1, f1, env, pvals
 
+    def rail_outputs(self, YY: np.ndarray, n: int, P1: np.ndarray, key=None):
+        """Rail displacement and slope (rows of YY: n mode-shape rows, then n slope rows) and
+        velocity (the first n rows) at t + h for the end forces P1, and the compliance (n,
+        n_loads) [m, 1, m/s, m/N]. One internal step: from projections of the affine map onto
+        YY, made once per output positions (``key``); otherwise from the end state."""
+        if self._affine is None:
+            s1, _ = self.state_at(P1)
+            r = self.m.sl_r
+            return YY @ s1.u[r], YY[:n] @ s1.v[r], self.compliance(YY[:n])
+        proj = getattr(self, "_proj", None)
+        if proj is None or key is None or proj[0] != key:
+            up, vp, a_free, AG = self._affine
+            r, h = self.m.sl_r, self.h
+            bu, bv = 0.25 * h * h, 0.5 * h
+            Gu = YY @ (bu * AG[r])
+            Gv = YY[:n] @ (bv * AG[r])
+            proj = self._proj = (key, YY @ (up[r] + bu * a_free[r]), Gu, YY[:n] @ (vp[r] + bv * a_free[r]), Gv)
+        _, u0, Gu, v0, Gv = proj
+        return u0 + Gu @ P1, v0 + Gv @ P1, Gu[:n]
+
     def compliance(self, Y_out: np.ndarray) -> np.ndarray:
         """d(rail displacement at the positions of the rows of Y_out (n_out, K)) / d(P1)
         [m/N], (n_out, n_loads): exact for the affine end-of-step map."""

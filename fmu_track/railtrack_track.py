@@ -50,6 +50,7 @@ class RailtrackTrack(SafeSlave):
         self._shown = None  # (forces key, zone published?) of the outputs last published
         n = self.n_loads
         self._C_names = [f"load[{i}].compliance[{j}]" for i in range(1, n + 1) for j in range(1, n + 1)]
+        self._out_names = [f"load[{j}].{q}" for q in ("displacement", "velocity", "slope") for j in range(1, n + 1)]
         zone_out = [s.name for s in self.specs if s.name.startswith(("probe.", "envelope."))
                     and s.causality == "output" and s.name != "probe.x"]
         self._zone_vrs = {vr for vr, nm in self._real_names.items() if nm in set(zone_out)}
@@ -105,17 +106,14 @@ class RailtrackTrack(SafeSlave):
             self._Y, self._Y_key = np.vstack([m.rail_modes_at(xc), m.rail_mode_slopes_at(xc)]), key
         n = self.n_loads
         YY = self._Y
-        s = self.state if self._pending is None else self._pending.state_at(self._forces_now())[0]
-        zr_s = YY @ s.u[m.sl_r]
-        vr = YY[:n] @ s.v[m.sl_r]
-        for j in range(n):
-            self.values[f"load[{j + 1}].displacement"] = float(zr_s[j])
-            self.values[f"load[{j + 1}].velocity"] = float(vr[j])
-            self.values[f"load[{j + 1}].slope"] = float(zr_s[n + j])
-        if self._pending is not None:
-            C = self._pending.compliance(YY[:n]).ravel()
-            for name, c in zip(self._C_names, C.tolist()):
-                self.values[name] = c
+        vals = self.values
+        if self._pending is None:
+            zr_s = YY @ self.state.u[m.sl_r]
+            vr = YY[:n] @ self.state.v[m.sl_r]
+        else:  # the outputs follow the end force now set (force feedthrough)
+            zr_s, vr, C = self._pending.rail_outputs(YY, n, self._forces_now(), key=self._Y_key)
+            vals.update(zip(self._C_names, C.ravel().tolist()))
+        vals.update(zip(self._out_names, zr_s[:n].tolist() + vr.tolist() + zr_s[n:].tolist()))
         self._dirty = False
 
     def _zone_and_probe(self, s):
