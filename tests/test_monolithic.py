@@ -269,3 +269,14 @@ def test_invalid_inputs():
     bad = MonolithicProblem(SMALL_TRACK, veh, CONTACT, NoIrregularity(), 0.0, 8.0)
     with pytest.raises(ValueError, match="indeterminate"):
         static_start(bad)
+
+
+def test_condensed_track_solver_equals_the_dense_one():
+    """track_solver="condensed" (the point-load solves of the track FMU's kernel) against the
+    plain dense LU of the whole track iteration matrix, through a loss of contact."""
+    pb = dip_problem()
+    dense = solve_fixed_step(pb, 5e-5, 0.04)
+    cond = solve_fixed_step(pb, 5e-5, 0.04, track_solver="condensed")
+    for name in ("peak_force", "min_force", "max_subgrade_force"):
+        a, b = getattr(dense, name), getattr(cond, name)
+        assert abs(a - b) <= 1e-9 * abs(a), (name, a, b)

@@ -569,9 +569,8 @@ def solve_fixed_step(
     condensed = track_solver == "condensed"
     e_r = np.zeros((trk.n, K_modes))
     e_r[np.arange(K_modes) + sl_r.start, np.arange(K_modes)] = 1.0
-    if condensed:
+    if condensed:  # the point-load solves per step (the track FMU's kernel, _Condensed.solve_rail)
         cs = trk._condensed(h)
-        w_rr = np.column_stack([cs.solve(e_r[:, k])[sl_r] for k in range(K_modes)])
         sinv_r = None
     else:
         lu_t = trk._lu(h)
@@ -608,11 +607,13 @@ def solve_fixed_step(
         if condensed:
             rhs = -trk.internal_force(up, vp)
             a_free = cs.solve(rhs)
+            a_unit = cs.solve_rail(np.ascontiguousarray(Y.T))   # S_t^-1 of unit loads at x, n x n_w
+            A_t = hh * (Y @ a_unit[sl_r])
         else:
             rhs = -(trk.dc * vp + trk.dk * up) - trk.GT @ (trk.cc * (trk.G @ vp) + trk.kc * (trk.G @ up))
             a_free = sla.lu_solve(lu_t, rhs, check_finite=False)
+            A_t = hh * (Y @ w_rr @ Y.T)
         z_r_free = Y @ (up[sl_r] + hh * a_free[sl_r])
-        A_t = hh * (Y @ w_rr @ Y.T)
         # vehicle predictor and contact-free acceleration
         qp = q + h * qd + hh * qdd
         qdp = qd + 0.5 * h * qdd
@@ -624,7 +625,7 @@ def solve_fixed_step(
         iters_max = max(iters_max, it)
         # end-of-step state with the converged forces
         if condensed:
-            a = cs.solve(rhs + trk.load_vector(x, P))
+            a = a_free + a_unit @ P
         else:
             a = a_free + sinv_r @ (Y.T @ P)
         u = up + hh * a
