@@ -50,7 +50,11 @@ class RailtrackTrack(SafeSlave):
         self._shown = None  # (forces key, zone published?) of the outputs last published
         n = self.n_loads
         self._C_names = [f"load[{i}].compliance[{j}]" for i in range(1, n + 1) for j in range(1, n + 1)]
-        self._out_names = [f"load[{j}].{q}" for q in ("displacement", "velocity", "slope") for j in range(1, n + 1)]
+        self._out_names = [f"load[{j}].{q}" for q in ("displacement", "velocity") for j in range(1, n + 1)]
+        self._slope_names = [f"load[{j}].slope" for j in range(1, n + 1)]
+        self._slope_vrs = {vr for vr, nm in self._real_names.items() if nm in set(self._slope_names)}
+        self._slope_stale = True
+        self._Y_slope = None
         zone_out = [s.name for s in self.specs if s.name.startswith(("probe.", "envelope."))
                     and s.causality == "output" and s.name != "probe.x"]
         self._zone_vrs = {vr for vr, nm in self._real_names.items() if nm in set(zone_out)}
@@ -93,7 +97,9 @@ class RailtrackTrack(SafeSlave):
             if j is not None:
                 (self._t_x if name.endswith(".x") else self._t_P)[j] = self.time
 
-    def _update_load_outputs(self):
+    def _update_load_outputs(self, with_slope: bool = True):
+        """load[j].displacement/velocity (and .compliance[i] with force feedthrough) at the
+        current load[j].x; load[j].slope too when ``with_slope`` (else marked stale)."""
         if self.model is None:
             return
         x = np.array([self.values[n] for n in self._x_names])
@@ -103,17 +109,24 @@ class RailtrackTrack(SafeSlave):
         xc = np.clip(x, 0.0, m.l)
         key = xc.tobytes()
         if key != self._Y_key:  # the master sets the same positions once per step
-            self._Y, self._Y_key = np.vstack([m.rail_modes_at(xc), m.rail_mode_slopes_at(xc)]), key
+            self._Y, self._Y_slope, self._Y_key = m.rail_modes_at(xc), None, key
         n = self.n_loads
-        YY = self._Y
+        Y = self._Y
         vals = self.values
         if self._pending is None:
-            zr_s = YY @ self.state.u[m.sl_r]
-            vr = YY[:n] @ self.state.v[m.sl_r]
+            u_r = self.state.u[m.sl_r]
+            zr, vr = Y @ u_r, Y @ self.state.v[m.sl_r]
         else:  # the outputs follow the end force now set (force feedthrough)
-            zr_s, vr, C = self._pending.rail_outputs(YY, n, self._forces_now(), key=self._Y_key)
+            P1 = self._forces_now()
+            zr, vr, C = self._pending.rail_outputs(Y, n, P1, key=key)
             vals.update(zip(self._C_names, C.ravel().tolist()))
-        vals.update(zip(self._out_names, zr_s[:n].tolist() + vr.tolist() + zr_s[n:].tolist()))
+            u_r = self._pending.state_at(P1)[0].u[m.sl_r] if with_slope else None
+        vals.update(zip(self._out_names, zr.tolist() + vr.tolist()))
+        if with_slope:
+            if self._Y_slope is None:
+                self._Y_slope = m.rail_mode_slopes_at(xc)
+            vals.update(zip(self._slope_names, (self._Y_slope @ u_r).tolist()))
+        self._slope_stale = not with_slope
         self._dirty = False
 
     def _zone_and_probe(self, s):
@@ -142,8 +155,9 @@ class RailtrackTrack(SafeSlave):
     def get_real(self, vrs):
         if self._pending is not None:
             ok, _ = self._guard("fmi2GetReal", self._follow_end_force, vrs)
-        if self._dirty:
-            ok, _ = self._guard("fmi2GetReal", self._update_load_outputs)
+        slope = any(vr in self._slope_vrs for vr in vrs)  # slopes are computed when read
+        if self._dirty or (slope and self._slope_stale):
+            ok, _ = self._guard("fmi2GetReal", self._update_load_outputs, slope)
         return super().get_real(vrs)
 
     def _follow_end_force(self, vrs) -> None:

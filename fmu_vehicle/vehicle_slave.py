@@ -132,10 +132,12 @@ class VehicleSlave(SafeSlave):
         # force feedthrough: the pending step (h, forces at its start, x at its end for the
         # start forces held) waits for its end force; outputs follow the force inputs
         self._pending: tuple | None = None
-        self._shown_key: bytes | None = None
+        self._shown_key: tuple = (None, False)  # (forces key, diagnostics written) of the outputs shown
         n = len(self._force_names)
         self._C_names = [f"wheel[{i}].compliance[{j}]" for i in range(1, n + 1) for j in range(1, n + 1)]
         self._gains: dict = {}
+        wheel = {f"wheel[{j}].{q}" for j in range(1, n + 1) for q in WHEEL_OUTPUTS} | set(self._C_names)
+        self._wheel_vrs = {vr for vr, nm in self._real_names.items() if nm in wheel}
 
     # ------------------------------------------------------------------ subclass API
     @staticmethod
@@ -238,20 +240,25 @@ class VehicleSlave(SafeSlave):
         h, P0, x_held, G = self._pending
         return x_held + G @ (P1 - P0)
 
-    def _show_pending(self) -> None:
-        """Outputs at t + h for the wheel forces now set (pending step)."""
+    def _show_pending(self, vrs) -> None:
+        """Outputs at t + h for the wheel forces now set (pending step): the wheel outputs and
+        compliances; the diagnostics too when one of them is read."""
         P1 = self._forces_now()
         key = P1.tobytes()
-        if key == self._shown_key:
+        diagnostics = any(vr not in self._wheel_vrs for vr in vrs)
+        if key == self._shown_key[0] and (self._shown_key[1] or not diagnostics):
             return
-        n = self._model.n_dof
+        model, p = self._model, self._params
+        n = model.n_dof
         x = self._pending_x(P1)
         q, v = x[:n], x[n:]
-        self._write_outputs(q, v, self._model.accelerations(q, v, P1), self.time - self.start_time)
-        C = self._pending[3][list(self._model.wheel_dofs), :].ravel()
-        for name, c in zip(self._C_names, C.tolist()):
-            self.values[name] = c
-        self._shown_key = key
+        self.values.update(wheel_outputs(model, self._static_forces, q, v, float(p["x0"]), float(p["speed"]),
+                                         self.time - self.start_time))
+        if diagnostics:
+            self.values.update(self.diagnostics(model, p, q, v, model.accelerations(q, v, P1)))
+        C = self._pending[3][list(model.wheel_dofs), :].ravel()
+        self.values.update(zip(self._C_names, C.tolist()))
+        self._shown_key = (key, diagnostics)
 
     def _on_step_feedthrough(self, t: float, h: float) -> None:
         """Commit the pending step with the wheel forces now set, then start [t, t + h] from them."""
@@ -260,14 +267,7 @@ class VehicleSlave(SafeSlave):
             self._x = self._pending_x(P)
             self._pending = None
         self._pending = self._start_pending(h, P)
-        self._shown_key = None
-        n = self._model.n_dof
-        x = self._pending[2]
-        self._write_outputs(x[:n], x[n:], self._model.accelerations(x[:n], x[n:], P), (t + h) - self.start_time)
-        self._shown_key = P.tobytes()
-        C = self._pending[3][list(self._model.wheel_dofs), :].ravel()
-        for name, c in zip(self._C_names, C.tolist()):
-            self.values[name] = c
+        self._shown_key = (None, False)  # the outputs at t + h are written when read (_show_pending)
 
     def terminate(self):
         if self._pending is not None:
@@ -312,7 +312,7 @@ class VehicleSlave(SafeSlave):
                 "pending_P0": n}
 
     def restore_model_state(self, state: Any) -> None:
-        self._pending, self._shown_key = None, None
+        self._pending, self._shown_key = None, (None, False)
         if state is None:
             self._x = None
             return
@@ -330,7 +330,7 @@ class VehicleSlave(SafeSlave):
             if not ok:
                 return [math.nan] * len(vrs)
         elif self._pending is not None:
-            ok, _ = self._guard("fmi2GetReal", self._show_pending)
+            ok, _ = self._guard("fmi2GetReal", self._show_pending, vrs)
             if not ok:
                 return [math.nan] * len(vrs)
         return super().get_real(vrs)
