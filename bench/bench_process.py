@@ -9,6 +9,9 @@ directory (so its ``build/`` FMUs are used):
 - ``imports``: importing the master (``orchestrator.cosim.run``, ``...results``);
   ``load``: FMU loading and checks up to the first FMU call of the run (run() minus the
   run's own ``wall_time``); ``run``: the run's ``wall_time`` (initialisation and stepping);
+  ``load_and_run_cpu``: the process CPU time of loading and running (less sensitive than wall
+  time to other work on the machine); ``fmi_calls_per_step``: FMI calls per communication
+  step while stepping (the summary's ``fmi_calls``; NaN for a tree that does not count them);
   ``write``: ``Result.write`` (series.csv, summary.json; no plots);
 - with ``--study``: ``railtrack study --quick`` and, with ``--full``, ``railtrack study``
   (one process each, once).
@@ -39,7 +42,9 @@ t0 = time.perf_counter()
 from orchestrator.cosim.run import run
 from orchestrator.cosim.scenario import Scenario
 t1 = time.perf_counter()
+c1 = time.process_time()
 r = run(Scenario())
+c2 = time.process_time()
 t2 = time.perf_counter()
 with tempfile.TemporaryDirectory() as d:
     r.write(d)
@@ -48,7 +53,9 @@ s = r.summary
 print(json.dumps({"imports": t1 - t0, "load": (t2 - t1) - s["wall_time"], "run": s["wall_time"],
                   "write": t3 - t2, "peak": s["peak_contact_force"], "min": s["min_contact_force"],
                   "subgrade": s["max_subgrade_force"],
-                  "fmu_steps_per_step": s["coupling_stats"]["fmu_steps"] / max(1, s["coupling_stats"]["steps"])}))
+                  "fmu_steps_per_step": s["coupling_stats"]["fmu_steps"] / max(1, s["coupling_stats"]["steps"]),
+                  "fmi_calls_per_step": s.get("fmi_calls", {}).get("per_step", float("nan")),
+                  "load_and_run_cpu": c2 - c1, "scheme": s["scheme"]}))
 """
 
 
@@ -94,16 +101,17 @@ def main(argv=None) -> dict:
                     studies.setdefault(name, {})[key] = _timed(
                         [sys.executable, "-m", "orchestrator.cli", *sub, "--out", str(Path(tmp) / f"{name}_{key}")],
                         tree)
-    keys = ["process", "imports", "load", "run", "write", "fmu_steps_per_step"]
+    keys = ["process", "imports", "load", "run", "load_and_run_cpu", "write", "fmu_steps_per_step",
+            "fmi_calls_per_step"]
     med = {n: {k: statistics.median(s[k] for s in samples[n]) for k in keys} for n in trees}
     for n in trees:
-        med[n].update({k: samples[n][0][k] for k in ("peak", "min", "subgrade")})
+        med[n].update({k: samples[n][0][k] for k in ("peak", "min", "subgrade", "scheme")})
         med[n].update(studies.get(n, {}))
     print(f"load average {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cores; medians of {args.repeat}")
     cols = keys + ["peak", "min", "subgrade"] + sorted({k for v in studies.values() for k in v})
     print(f"{'tree':<8}" + "".join(f"{c:>20}" for c in cols))
     for n in trees:
-        print(f"{n:<8}" + "".join(f"{med[n][c]:>20.4g}" for c in cols))
+        print(f"{n:<8}" + "".join(f"{med[n][c]:>20.4g}" for c in cols) + f"  ({med[n]['scheme']})")
     out = {"bench": "process", "load_average": os.getloadavg()[0], "repeat": args.repeat, "medians": med}
     print(json.dumps(out))
     return out

@@ -374,6 +374,10 @@ class CoupledFmus:
             out[name] = bool(value) if self.track.variables[name].type == "Boolean" else int(value)
         return out
 
+    def fmi_calls(self) -> int:
+        """FMI function calls made so far on both FMUs."""
+        return sum(s.fmu.calls for s in (self.vehicle, self.track) if s is not None)
+
     def close(self) -> None:
         for s in (self.vehicle, self.track):
             if s is not None:

@@ -59,6 +59,7 @@ class FMU2LoggingSlave(FMU2Slave):
         super().__init__(**kwargs)
         self.log: list[tuple[int, int, str]] = []  # (sequence number, status, message)
         self._seq = 0
+        self.calls = 0  # FMI function calls made (the run summary reports them per step)
 
     def _on_message(self, env, instance, status, category, message) -> None:
         text = message.decode("utf-8", "replace") if message else ""
@@ -77,6 +78,7 @@ class FMU2LoggingSlave(FMU2Slave):
         return cb
 
     def _call(self, fname, *args):
+        self.calls += 1
         start = self._seq
         try:
             return super()._call(fname, *args)

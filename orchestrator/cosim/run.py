@@ -202,6 +202,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
     recorder = None
     vehicle_set, track_set = dict(sc.vehicle_parameters), dict(sc.track_parameters)
     status, reason = "completed", ""
+    calls0, steps0 = 0, 0
     try:
         vehicle_set = _with_internal_step(sc, sc.vehicle_parameters, h, sysf.vehicle)
         extension = sysf.enable_feedthrough() if scheme.name == "feedthrough" else {}
@@ -227,6 +228,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
         recorder.record(sysf.time, P, itf, sysf.probes())
         P_max, P_min = P.copy(), P.copy()  # over every communication point, not only recorded ones
         scheme.start(sysf, P)
+        calls0, steps0 = sysf.fmi_calls(), sysf.k
         bar = _progress(plan.n_steps, progress)
         try:
             for k in range(1, plan.n_steps + 1):
@@ -256,6 +258,9 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
             raise
         status, reason = "failed", f"{type(exc).__name__}: {exc} (at t = {sysf.time:.6g} s)"
     wall = time.perf_counter() - wall0
+    fmi_calls = {"total": sysf.fmi_calls()}
+    if recorder is not None and sysf.k > steps0:  # FMI calls per communication step while stepping
+        fmi_calls["per_step"] = (fmi_calls["total"] - calls0) / (sysf.k - steps0)
     warnings = list(sysf.warnings) + (scheme.warnings() if recorder is not None else [])
     if status == "completed" and warnings:
         status = "completed_with_warnings"
@@ -271,7 +276,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
         "static_forces": sysf.static_forces.tolist(),
         "loss_of_contact_events": (monitor.events.tolist() if recorder is not None else []),
         "loss_of_contact_time": (monitor.time_lost.tolist() if recorder is not None else []),
-        "coupling_stats": getattr(scheme, "stats", {}),
+        "coupling_stats": getattr(scheme, "stats", {}), "fmi_calls": fmi_calls,
         "fmus": {"track": {"path": sc.track_fmu, "guid": sysf.track.guid, "sha256": file_sha256(sc.track_fmu)},
                  "vehicle": {"path": sc.vehicle_fmu, "guid": sysf.vehicle.guid,
                              "sha256": file_sha256(sc.vehicle_fmu)}},
