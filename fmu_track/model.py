@@ -370,6 +370,9 @@ class TrackModel:
 
     def check_loads(self, x: np.ndarray, P: np.ndarray, names=None) -> None:
         """ValueError for a non-zero load outside [0, l] or a non-finite x or P."""
+        x, P = np.asarray(x, float), np.asarray(P, float)
+        if np.isfinite(x).all() and np.isfinite(P).all() and ((P == 0.0) | ((x >= 0.0) & (x <= self.l))).all():
+            return  # the usual case, without the per-load messages below
         for j, (xj, Pj) in enumerate(zip(np.asarray(x, float).tolist(), np.asarray(P, float).tolist())):
             nx = names[j][0] if names else f"x[{j + 1}]"
             nP = names[j][1] if names else f"P[{j + 1}]"
