@@ -345,3 +345,26 @@ def test_the_point_load_solve_equals_the_general_condensed_solve():
         full = c.solve(R)
         assert np.max(np.abs(c.solve_rail(Y) - full)) <= 1e-12 * np.max(np.abs(full))
         assert np.max(np.abs(c.solve(R[:, :1])[:, 0] - full[:, 0])) <= 1e-12 * np.max(np.abs(full))
+
+
+def test_loss_of_contact_with_internal_substeps_matches_the_implicit_scheme(fmu_dir, tmp_path):
+    """A 2 mm dip that lifts the wheels off (P = 0 for a while), with two internal FMU steps per
+    communication step (the FMUs re-run the pending step for the end force): the same discrete
+    equations as the implicit scheme, which stops at 1e-4 of the static load."""
+    csv = tmp_path / "dip.csv"
+    csv.write_text("x,z\n0,0\n20,0\n20.1,0.002\n20.2,0\n39,0\n")
+    h = 2e-4
+    sc = Scenario(track_fmu=str(fmu_dir / "track.fmu"), vehicle_fmu=str(fmu_dir / "vehicle_sprung.fmu"),
+                  track_parameters={"n_sleepers": 60, "max_internal_step": h / 2},
+                  vehicle_parameters={"max_internal_step": h / 2}, x0=18.0, end_time=0.12, step=h,
+                  irregularity=IrregularityConfig(kind="csv", csv=str(csv), ramp=0.0))
+    imp = run(sc)  # auto: the track substeps, so the implicit scheme (faster there)
+    ft = run(sc.with_(scheme="feedthrough"))
+    assert ft.ok and imp.ok and ft.summary["scheme"] == "feedthrough" and imp.summary["scheme"] == "implicit"
+    assert ft.summary["coupling_stats"]["max_residual"] < 1e-11
+    assert ft.summary["min_contact_force"] == imp.summary["min_contact_force"] == 0.0
+    assert ft.summary["loss_of_contact_events"] == imp.summary["loss_of_contact_events"]
+    assert max(ft.summary["loss_of_contact_events"]) >= 1
+    lost = np.array(ft.summary["loss_of_contact_time"]) - np.array(imp.summary["loss_of_contact_time"])
+    assert np.all(np.abs(lost) <= h)
+    assert ft.summary["peak_contact_force"] == pytest.approx(imp.summary["peak_contact_force"], rel=1e-3)

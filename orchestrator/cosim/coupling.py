@@ -25,7 +25,8 @@ t_n+1:
   reads the interface once more (the check: the residual is at round-off). One FMU step pair
   and nine FMI calls per communication step.
 - ``auto`` (the default): ``feedthrough`` when both FMUs offer the extension and interpolate
-  their inputs, else ``implicit`` (:func:`scheme_for`, the one place that decides).
+  their inputs and the track takes one internal step per communication step, else
+  ``implicit`` (:func:`scheme_for`, the one place that decides).
 """
 from __future__ import annotations
 
@@ -298,12 +299,18 @@ def make_scheme(name: str) -> CouplingScheme:
         raise ValueError(f"unknown coupling scheme {name!r}; choose one of {SCHEME_NAMES}") from None
 
 
-def scheme_for(name: str, sys: CoupledFmus) -> CouplingScheme:
+def scheme_for(name: str, sys: CoupledFmus, track_substeps: bool = False) -> CouplingScheme:
     """The scheme a run uses for the loaded FMUs: ``auto`` is ``feedthrough`` when both FMUs
-    offer the force-feedthrough extension and interpolate their inputs, else ``implicit``;
-    ValueError when ``feedthrough`` is asked for and they do not."""
+    offer the force-feedthrough extension and interpolate their inputs and the track takes one
+    internal step per communication step (``track_substeps`` False), else ``implicit``;
+    ValueError when ``feedthrough`` is asked for and the FMUs do not offer it.
+
+    With internal substeps the track FMU re-runs its pending step for every end force it is
+    read at and computes the compliance from one re-run per load point: exact but slower than
+    the implicit scheme (the 2 mm dip case of tests/test_feedthrough.py at 2e-4 s with two
+    substeps: 4.3 s against 1.7 s), so ``auto`` keeps ``implicit`` there."""
     if name == AUTO:
-        name = "feedthrough" if sys.supports_feedthrough else "implicit"
+        name = "feedthrough" if sys.supports_feedthrough and not track_substeps else "implicit"
     scheme = make_scheme(name)
     if scheme.name == "feedthrough" and not sys.supports_feedthrough:
         raise ValueError("scheme = 'feedthrough' needs both FMUs to offer the force_feedthrough extension "
