@@ -307,8 +307,8 @@ def scheme_for(name: str, sys: CoupledFmus, track_substeps: bool = False) -> Cou
 
     With internal substeps the track FMU re-runs its pending step for every end force it is
     read at and computes the compliance from one re-run per load point: exact but slower than
-    the implicit scheme (the 2 mm dip case of tests/test_feedthrough.py at 2e-4 s with two
-    substeps: 4.3 s against 1.7 s), so ``auto`` keeps ``implicit`` there."""
+    the implicit scheme (bench/bench_substeps.py: a 2 mm dip at 2e-4 s with two substeps), so
+    ``auto`` keeps ``implicit`` there."""
     if name == AUTO:
         name = "feedthrough" if sys.supports_feedthrough and not track_substeps else "implicit"
     scheme = make_scheme(name)
