@@ -128,6 +128,15 @@ def _with_internal_step(sc: Scenario, params: dict, h: float, fmu=None) -> dict:
     return dict(params, max_internal_step=h)
 
 
+def _track_substeps(sc: Scenario, sysf, h: float) -> bool:
+    """True when the track FMU will split a communication step h into internal steps (its
+    max_internal_step, as the run sets it, below h)."""
+    if not sysf.track.has("max_internal_step"):
+        return False
+    mis = parameter_values(sysf.track.md, _with_internal_step(sc, sc.track_parameters, h)).get("max_internal_step")
+    return mis is not None and float(mis) < h * (1.0 - 1e-9)
+
+
 def effective_settings(sysf, sc: Scenario, scheme: str, h: float, track_set: dict, vehicle_set: dict) -> dict:
     """What the run really used: scheme, communication step [s], speed [m/s], irregularity,
     and every track and vehicle FMU parameter (set values merged over the FMUs' defaults;
@@ -184,7 +193,7 @@ def _run(sc: Scenario, progress: bool, stop: StopRequest) -> Result:
     sysf = CoupledFmus(Path(sc.track_fmu), Path(sc.vehicle_fmu), contact, base_profile, h,
                        interpolate_inputs=sc.interpolate_inputs)
     try:
-        scheme = scheme_for(sc.scheme, sysf)
+        scheme = scheme_for(sc.scheme, sysf, track_substeps=_track_substeps(sc, sysf, h))
     except Exception:
         sysf.close()
         raise
