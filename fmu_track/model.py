@@ -216,7 +216,8 @@ class SleeperModes:
         """F X (N,) or (N, m): the signed sums of the rows of X (K,) or (K, m) per alias class
         (only with the fold)."""
         order, sg, starts = self.fold
-        Xs = X[order] * (sg if X.ndim == 1 else sg[:, None])
+        Xs = np.take(X, order, axis=0)
+        Xs *= sg if X.ndim == 1 else sg[:, None]
         return np.add.reduceat(Xs, starts, axis=0)
 
     def tdot(self, y: np.ndarray) -> np.ndarray:
@@ -229,7 +230,7 @@ class SleeperModes:
         """F' z (K,) or (K, m) for z (N,) or (N, m) (only with the fold)."""
         cols, sg, rep = self.unfold
         out = np.zeros((self.K,) + z.shape[1:])
-        out[cols] = z[rep] * (sg if z.ndim == 1 else sg[:, None])
+        out[cols] = np.take(z, rep, axis=0) * (sg if z.ndim == 1 else sg[:, None])
         return out
 
     def gram(self) -> np.ndarray:
@@ -395,6 +396,9 @@ class TrackModel:
 
     def check_loads(self, x: np.ndarray, P: np.ndarray, names=None) -> None:
         """ValueError for a non-zero load outside [0, l] or a non-finite x or P."""
+        x, P = np.asarray(x, float), np.asarray(P, float)
+        if np.isfinite(x).all() and np.isfinite(P).all() and ((P == 0.0) | ((x >= 0.0) & (x <= self.l))).all():
+            return  # the usual case, without the per-load messages below
         for j, (xj, Pj) in enumerate(zip(np.asarray(x, float).tolist(), np.asarray(P, float).tolist())):
             nx = names[j][0] if names else f"x[{j + 1}]"
             nP = names[j][1] if names else f"P[{j + 1}]"
@@ -911,6 +915,25 @@ class _Condensed:
             a[m.sl_3] = w_3 + self.e_3 * self.d3 * ab[N:]
         return a
 
+    def solve_rail(self, r_r: np.ndarray) -> np.ndarray:
+        """:meth:`solve` for right-hand sides (n, m) that are zero outside the rail modal
+        block, given by that block ``r_r`` (K, m): the point-load vectors (the terms of the
+        zero blocks dropped; equal to solve to round-off)."""
+        m, N = self.m, self.m.N
+        if getattr(self, "_A_inv_s", None) is None:
+            self._A_inv_s = np.ascontiguousarray(self.A_inv[:, :N])
+        w_r = self.Sinv_r @ r_r
+        ab = self._A_inv_s @ (self.e_p * m.phi_op.dot(w_r))
+        a = np.empty((m.n,) + r_r.shape[1:])
+        a[m.sl_s] = ab[:N]
+        a[m.sl_b] = ab[N:]
+        a[m.sl_r] = w_r + self.e_p * (self.Sinv_r @ m.phi_op.tdot(ab[:N]))
+        if m.asphalt:
+            a[m.sl_3] = self.e_3 * (self.Sinv_3 @ m.psi_op.tdot(ab[N:]))
+        else:
+            a[m.sl_3] = self.e_3 * self.d3 * ab[N:]
+        return a
+
 
 def _modal_block(op: SleeperModes, D: np.ndarray, e: float):
     """(D + e Phi'Phi)^-1 as an operator (K x K) and Phi (D + e Phi'Phi)^-1 Phi' (N x N), for
@@ -1025,6 +1048,11 @@ class _RowSparse:
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         if x.ndim == 1:
             return np.einsum("ij,ij->i", self.vals, x[self.cols])
+        if x.shape[1] <= 8:  # few columns: column by column is faster than the 2-D gathers
+            out = np.empty((self.shape[0], x.shape[1]))
+            for j in range(x.shape[1]):
+                out[:, j] = np.einsum("ij,ij->i", self.vals, x[:, j][self.cols])
+            return out
         out = self.vals[:, 0, None] * x[self.cols[:, 0]]  # slot by slot: no (n, w, m) temporary
         for j in range(1, self.cols.shape[1]):
             out += self.vals[:, j, None] * x[self.cols[:, j]]

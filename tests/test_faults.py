@@ -213,7 +213,7 @@ def test_a_vehicle_that_does_not_restore_its_state_is_refused_by_the_implicit_sc
     fmu = build_fmu(script, tmp_path / "stateless.fmu", [package_dir(fmu_common), package_dir(fmu_vehicle)],
                     RailtrackVehicleSprung.variable_specs(config), config)
     sc = _scenario(tmp_path, fmu_dir, vehicle=str(fmu))
-    res = _railtrack("run", "--config", sc, "--out", tmp_path / "run", "--quiet")
+    res = _railtrack("run", "--config", sc, "--out", tmp_path / "run", "--quiet", "--scheme", "implicit")
     assert res.returncode == 2 and "does not restore its state" in res.stderr, res.stderr
     assert "--scheme extrapolated" in res.stderr and "--handle-state" in res.stderr
     ok = _railtrack("run", "--config", sc, "--out", tmp_path / "run2", "--quiet", "--scheme", "extrapolated",
@@ -254,7 +254,7 @@ def test_non_convergence_is_a_warning_with_its_count_and_worst_residual(fmu_dir,
     monkeypatch.setitem(coupling.SCHEMES, "implicit", partial(coupling.Implicit, max_iter=1, tol=1e-14))
     sc = Scenario(track_fmu=str(fmu_dir / "track.fmu"), vehicle_fmu=str(fmu_dir / "vehicle_aln668.fmu"),
                   track_parameters={"n_sleepers": 60}, irregularity=IrregularityConfig(kind="none"),
-                  end_time=0.01, plots=False)
+                  end_time=0.01, plots=False, scheme="implicit")
     s = run(sc).summary
     assert s["status"] == "completed_with_warnings"
     n = s["coupling_stats"]["not_converged"]

@@ -18,7 +18,7 @@ from threadpoolctl import threadpool_limits
 
 from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus
-from orchestrator.cosim.coupling import make_scheme, shortest_wavelength
+from orchestrator.cosim.coupling import scheme_for, shortest_wavelength
 from orchestrator.cosim.fmu_io import check_parameter_values, file_sha256, parameter_values, read_description
 from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, RampedProfile, SyntheticProfile
 from orchestrator.cosim.recording import Recorder
@@ -128,6 +128,15 @@ def _with_internal_step(sc: Scenario, params: dict, h: float, fmu=None) -> dict:
     return dict(params, max_internal_step=h)
 
 
+def _track_substeps(sc: Scenario, sysf, h: float) -> bool:
+    """True when the track FMU will split a communication step h into internal steps (its
+    max_internal_step, as the run sets it, below h)."""
+    if not sysf.track.has("max_internal_step"):
+        return False
+    mis = parameter_values(sysf.track.md, _with_internal_step(sc, sc.track_parameters, h)).get("max_internal_step")
+    return mis is not None and float(mis) < h * (1.0 - 1e-9)
+
+
 def effective_settings(sysf, sc: Scenario, scheme: str, h: float, track_set: dict, vehicle_set: dict) -> dict:
     """What the run really used: scheme, communication step [s], speed [m/s], irregularity,
     and every track and vehicle FMU parameter (set values merged over the FMUs' defaults;
@@ -180,10 +189,14 @@ def _run(sc: Scenario, progress: bool, stop: StopRequest) -> Result:
     contact = HertzContact(c_h)
     length, zone = track_geometry(sc)
     base_profile = make_profile(sc, length)
-    scheme = make_scheme(sc.scheme)
     h = sc.comm_step
     sysf = CoupledFmus(Path(sc.track_fmu), Path(sc.vehicle_fmu), contact, base_profile, h,
                        interpolate_inputs=sc.interpolate_inputs)
+    try:
+        scheme = scheme_for(sc.scheme, sysf, track_substeps=_track_substeps(sc, sysf, h))
+    except Exception:
+        sysf.close()
+        raise
     # the BLAS libraries the FMUs loaded when they were instantiated (scipy's, for the track)
     # are limited too: threadpoolctl limits only those loaded when the limit is set
     blas = threadpool_limits(limits=1, user_api="blas")
@@ -198,13 +211,16 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
     recorder = None
     vehicle_set, track_set = dict(sc.vehicle_parameters), dict(sc.track_parameters)
     status, reason = "completed", ""
+    calls0, steps0 = 0, 0
     try:
         vehicle_set = _with_internal_step(sc, sc.vehicle_parameters, h, sysf.vehicle)
+        extension = sysf.enable_feedthrough() if scheme.name == "feedthrough" else {}
+        vehicle_set = dict(vehicle_set, **extension)
         offsets = sysf.enter_initialization(vehicle_set)
         plan = plan_pass(sc, offsets, length, zone)
         vehicle_set = dict(vehicle_set, x0=plan.x0, speed=sc.speed)
         sysf.profile = ramped(sc, base_profile, plan.x0)
-        track_set = _with_internal_step(sc, sc.track_parameters, h)
+        track_set = dict(_with_internal_step(sc, sc.track_parameters, h), **extension)
         itf = sysf.initialize(track_set, plan.x0, sc.speed)
         track_set = dict(track_set, start_static=True)
         P = sysf.forces(itf)
@@ -221,6 +237,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
         recorder.record(sysf.time, P, itf, sysf.probes())
         P_max, P_min = P.copy(), P.copy()  # over every communication point, not only recorded ones
         scheme.start(sysf, P)
+        calls0, steps0 = sysf.fmi_calls(), sysf.k
         bar = _progress(plan.n_steps, progress)
         try:
             for k in range(1, plan.n_steps + 1):
@@ -250,6 +267,9 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
             raise
         status, reason = "failed", f"{type(exc).__name__}: {exc} (at t = {sysf.time:.6g} s)"
     wall = time.perf_counter() - wall0
+    fmi_calls = {"total": sysf.fmi_calls()}
+    if recorder is not None and sysf.k > steps0:  # FMI calls per communication step while stepping
+        fmi_calls["per_step"] = (fmi_calls["total"] - calls0) / (sysf.k - steps0)
     warnings = list(sysf.warnings) + (scheme.warnings() if recorder is not None else [])
     if status == "completed" and warnings:
         status = "completed_with_warnings"
@@ -265,7 +285,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
         "static_forces": sysf.static_forces.tolist(),
         "loss_of_contact_events": (monitor.events.tolist() if recorder is not None else []),
         "loss_of_contact_time": (monitor.time_lost.tolist() if recorder is not None else []),
-        "coupling_stats": getattr(scheme, "stats", {}),
+        "coupling_stats": getattr(scheme, "stats", {}), "fmi_calls": fmi_calls,
         "fmus": {"track": {"path": sc.track_fmu, "guid": sysf.track.guid, "sha256": file_sha256(sc.track_fmu)},
                  "vehicle": {"path": sc.vehicle_fmu, "guid": sysf.vehicle.guid,
                              "sha256": file_sha256(sc.vehicle_fmu)}},

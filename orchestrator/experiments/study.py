@@ -36,6 +36,7 @@ import numpy as np
 if TYPE_CHECKING:
     from orchestrator.asphalt.layer_params import SubballastParameters
 
+from orchestrator.cosim.coupling import AUTO  # noqa: E402
 from orchestrator.cosim.results import is_completed  # noqa: E402
 from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, MATERIALS, OCL, PAPER_CASES, TEMPERATURES, TrackCase  # noqa: E402
 
@@ -92,7 +93,7 @@ class StudySettings:
     zone_end_fraction: float | None = None
     n_modes_rail: int | None = None
     n_modes_subballast: int | None = None
-    scheme: str = "implicit"
+    scheme: str = AUTO
     step: float | None = None
     end_time: float | None = None
     speed: float = 25.0

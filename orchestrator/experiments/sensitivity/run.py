@@ -63,10 +63,11 @@ class SweepEvaluator:
         self.executor, self.progress = executor, progress
 
     def _spec(self, entries: list[dict], phase: str):
+        from orchestrator.experiments.study import StudySettings
         from orchestrator.experiments.sweep.spec import sweep_from_dict
 
         st = self.settings
-        base = {"scheme": "implicit",
+        base = {"scheme": StudySettings.scheme,
                 "track": {"fmu": str(self.fmu_dir / "track.fmu"), "parameters": st.track_parameters()},
                 "vehicle": {"fmu": str(self.fmu_dir / "vehicle_aln668.fmu")},
                 "irregularity": {"kind": "fra", "track_class": 6, "seed": 1, "realization": 0},

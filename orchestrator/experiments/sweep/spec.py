@@ -21,7 +21,7 @@ AXES: Mapping[str, str] = MappingProxyType({
     "irregularity_class": "FRA class 1..6, or 'none' (no irregularity)",
     "realizations": "irregularity realisations: a count n (0..n-1) or a list of indices",
     "vehicle": "vehicle FMU path (relative to the sweep file)",
-    "scheme": "coupling scheme: jacobi | extrapolated | implicit",
+    "scheme": "coupling scheme: auto | feedthrough | implicit | extrapolated | jacobi",
     "step": "communication step [s]",
 })
 """Named axes; any scenario key can also be swept by its dotted path (``"track.parameters.K_g"``)."""
