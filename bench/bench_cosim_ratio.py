@@ -14,7 +14,7 @@ communication step against the track length (a 1 km track included).
   time per communication step (the difference of the two runs over their step counts), with
   the growth exponent of the per-step cost.
 
-Usage: python bench/bench_cosim_ratio.py [--repeat 3] [--lengths 160 640 1540] [--end-time 0.05]
+Usage: python bench/bench_cosim_ratio.py [--repeat 3] [--lengths 160 640 1540] [--end-time 0.05] [--scheme NAME]
 Prints a table and a final JSON line.
 """
 from __future__ import annotations
@@ -37,9 +37,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--lengths", type=int, nargs="*", default=[160, 640, 1540])
     ap.add_argument("--end-time", type=float, default=0.05)
+    ap.add_argument("--scheme", default=None, help="coupling scheme of the co-simulation (default: the scenario's, auto)")
     args = ap.parse_args(argv)
     fmus = ensure_fmus()
     sc = default_scenario(fmus)
+    if args.scheme is not None:
+        sc = sc.with_(scheme=args.scheme)
     h = sc.comm_step
     prob, plan, probe, zone = reference_problem(sc)
     co, mono = [], []

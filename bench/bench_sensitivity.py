@@ -65,8 +65,9 @@ def main() -> int:
         if proc.returncode != 0:
             print(proc.stdout, proc.stderr)
             return 1
-        data = json.loads((out / "quick" / "sensitivity.json").read_text(encoding="utf-8"))
-        times = _task_times(out / "quick" / "morris") + _task_times(out / "quick" / "maps")
+        quick = out / "quick" / "sensitivity"  # --out DIR is the study's folder
+        data = json.loads((quick / "sensitivity.json").read_text(encoding="utf-8"))
+        times = _task_times(quick / "morris") + _task_times(quick / "maps")
         pairs = [(m["x"], m["y"]) for m in data["maps"]]
         print(f"quick (`railtrack study --sensitivity --quick --workers {args.workers}`): {wall:.0f} s whole process; "
               f"{len(times)} distinct runs, mean task {sum(times) / len(times):.2f} s; "
