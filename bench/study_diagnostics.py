@@ -142,7 +142,7 @@ def main(argv=None) -> str:
     with ProcessPoolExecutor(max_workers=a.workers) as ex:
         rows = list(ex.map(_run, todo))
     guid = next((r.get("settings", {}).get("fmu.track") for r in rows if r.get("settings")), None)
-    block = (f"Produced by `python bench/study_diagnostics.py --write` (single runs, r = 0"
+    block = ("Produced by `python bench/study_diagnostics.py --write` (single runs, r = 0"
              + (f"; track FMU GUID {guid}" if guid else "") + ").\n\n" + table(rows))
     print(block)
     if a.write:

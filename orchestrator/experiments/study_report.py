@@ -471,8 +471,8 @@ def _claims_section(res) -> list[str]:
     if reading == HEADLINE_READING:
         why = WHY_ABSOLUTE
     else:
-        why = (f"The runs do not provide the absolute reading (no `readings` block in their summaries), so "
-               f"the claims are judged **train-induced** here; the paper's own quantity would be the absolute "
+        why = ("The runs do not provide the absolute reading (no `readings` block in their summaries), so "
+               "the claims are judged **train-induced** here; the paper's own quantity would be the absolute "
                "one (§6). " + WHY_ABSOLUTE)
     lines = [REPORT_SECTIONS[4], "",
              f"**Verdicts under the {reading.replace('_', '-')} reading** ({READINGS[reading]}). {why}", "",

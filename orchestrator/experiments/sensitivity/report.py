@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.experiments.sensitivity.claims import QUANTITIES, READINGS, Quantity
-from orchestrator.experiments.sensitivity.factors import FACTORS, factor
+from orchestrator.experiments.sensitivity.factors import factor
 from orchestrator.experiments.study import CLAIM_TEXT, READINGS as STUDY_READINGS
 
 __all__ = ["write_outputs", "section_lines", "SECTION_TITLE", "CSV_COLUMNS", "update_study_report",
