@@ -51,7 +51,7 @@ def main() -> int:
     from orchestrator.experiments.sensitivity.design import grid_points, morris_design, sensitivity_settings
     from orchestrator.experiments.sensitivity.factors import factor, nominal_values
     from orchestrator.experiments.sensitivity.run import SweepEvaluator
-    from orchestrator.experiments.study_run import _snapshot_fmus
+    from orchestrator.experiments.study_run import snapshot_fmus
 
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-sensitivity-"))
     pairs = []
@@ -82,7 +82,7 @@ def main() -> int:
         n_maps = 4 * 3 * st.grid ** 2
         maps_note = "at most 4 pairs"
     # one point at the default pass: its three runs' task times
-    fmus, _ = _snapshot_fmus(ROOT / "build", out / "default")
+    fmus, _ = snapshot_fmus(ROOT / "build", out / "default")
     load0 = os.getloadavg()[0]
     with DaskExecutor(workers=args.workers) as ex:
         SweepEvaluator(st, fmus, out / "default", ex, progress=False)([nominal_values()], "probe")

@@ -229,12 +229,15 @@ class VehicleSlave(SafeSlave):
             self._gains[key] = G
         return G
 
-    def _start_pending(self, h: float, P0: np.ndarray) -> tuple:
-        """(h, P0, x at t + h with P0 held, gain): the pending step from the committed state."""
+    def _start_pending(self, h: float, P0: np.ndarray) -> None:
+        """The pending step from the committed state, (h, P0, x at t + h with P0 held, gain),
+        and its compliance outputs (the gain's wheel rows: fixed for the step)."""
         n_sub = substep_count(h, float(self._params["max_internal_step"]))
         f0 = self._model.generalised_load(P0)
         x_held = self._integrator.step(self._x, h, f0, n_sub=n_sub)
-        return (float(h), P0, x_held, self._gain(h, n_sub))
+        G = self._gain(h, n_sub)
+        self._pending = (float(h), P0, x_held, G)
+        self.values.update(zip(self._C_names, G[list(self._model.wheel_dofs), :].ravel().tolist()))
 
     def _pending_x(self, P1: np.ndarray) -> np.ndarray:
         h, P0, x_held, G = self._pending
@@ -256,8 +259,6 @@ class VehicleSlave(SafeSlave):
                                          self.time - self.start_time))
         if diagnostics:
             self.values.update(self.diagnostics(model, p, q, v, model.accelerations(q, v, P1)))
-        C = self._pending[3][list(model.wheel_dofs), :].ravel()
-        self.values.update(zip(self._C_names, C.tolist()))
         self._shown_key = (key, diagnostics)
 
     def _on_step_feedthrough(self, t: float, h: float) -> None:
@@ -266,7 +267,7 @@ class VehicleSlave(SafeSlave):
         if self._pending is not None:
             self._x = self._pending_x(P)
             self._pending = None
-        self._pending = self._start_pending(h, P)
+        self._start_pending(h, P)
         self._shown_key = (None, False)  # the outputs at t + h are written when read (_show_pending)
 
     def terminate(self):
@@ -321,7 +322,7 @@ class VehicleSlave(SafeSlave):
         self._force_set_time = np.array(state["force_set_time"], dtype=float)
         if state["pending"]:
             P0 = np.array(state["pending_P0"], dtype=float)[: self._model.n_wheels]
-            self._pending = self._start_pending(float(state["pending_h"]), P0)
+            self._start_pending(float(state["pending_h"]), P0)
 
     def get_real(self, vrs):
         """In initialisation mode the outputs (notably wheel[j].static_force) follow the parameters."""

@@ -23,10 +23,10 @@ from orchestrator.experiments.study import (
 from orchestrator.experiments.study_report import claims_measured, write_figures, write_report
 from orchestrator.cosim.results import is_completed
 
-__all__ = ["run_study", "study_data"]
+__all__ = ["run_study", "study_data", "snapshot_fmus"]
 
 
-def _snapshot_fmus(fmu_dir: Path, out_dir: Path) -> tuple[Path, dict]:
+def snapshot_fmus(fmu_dir: Path, out_dir: Path) -> tuple[Path, dict]:
     """Build the FMUs into fmu_dir if missing, copy them to out_dir/fmus (one FMU version
     for every run even if fmu_dir is rebuilt meanwhile) and return (folder, {name: GUID})."""
     from orchestrator.cosim.fmu_io import read_description
@@ -165,7 +165,7 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     runs_dir = out / "runs"
     if runs_dir.exists():
         shutil.rmtree(runs_dir)
-    snap, guids = _snapshot_fmus(src, out)
+    snap, guids = snapshot_fmus(src, out)
     tasks = make_tasks(case_list, st, snap, out)
     rows, stop_reason, closing = _execute(tasks, min(n_workers, len(tasks)), progress, security, tail=_warm_figures)
     try:

@@ -192,9 +192,9 @@ def run_sensitivity(out_dir, settings: SensitivitySettings, workers: int | None 
     ctx = nullcontext(None)
     if evaluate is None:
         from orchestrator.experiments.parallel import DaskExecutor, default_workers
-        from orchestrator.experiments.study_run import _snapshot_fmus
+        from orchestrator.experiments.study_run import snapshot_fmus
 
-        fmus, _ = _snapshot_fmus(Path(fmu_dir) if fmu_dir is not None else Path("build"), out)
+        fmus, _ = snapshot_fmus(Path(fmu_dir) if fmu_dir is not None else Path("build"), out)
         n_workers = int(workers) if workers is not None else default_workers()
         if n_workers < 1:
             raise ValueError(f"--workers: {workers!r} must be >= 1")
