@@ -38,7 +38,7 @@ class PendingStep:
         self.m, self.s0, self.f_prev, self.env0 = model, s0, f_prev, env0
         self.x, self.V, self.P0 = (np.array(a, dtype=float) for a in (x, V, P0))
         self.h, self.nsub, self.zone_fn = float(h), int(nsub), zone_fn
-        self.x1 = self.x + self.V * self.h if self.nsub == 1 else self.x + self.V * (self.nsub * (self.h / self.nsub))
+        self.x1 = self.x + self.V * (self.nsub * (self.h / self.nsub))  # the substep loop's last position, bit for bit
         self._affine = self._affine_map() if self.nsub == 1 else None
         self._eval = None   # (key, state, f1): the end state at the force last evaluated
         self._zone = None   # (key, envelope, probe values)
