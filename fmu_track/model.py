@@ -250,14 +250,18 @@ class SleeperModes:
 
 @dataclass
 class TrackState:
-    """Dynamic state: displacement u, velocity v, acceleration a (all length n)."""
+    """Dynamic state: displacement u, velocity v, acceleration a (all length n); ``hat``: the
+    same state in alias-class coordinates (fmu_track.alias_classes) when it was computed
+    there, else None (the arrays are not changed in place once made)."""
 
     u: np.ndarray
     v: np.ndarray
     a: np.ndarray
+    hat: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def copy(self) -> "TrackState":
-        return TrackState(self.u.copy(), self.v.copy(), self.a.copy())
+        return TrackState(self.u.copy(), self.v.copy(), self.a.copy(),
+                          None if self.hat is None else self.hat.copy())
 
 
 class TrackModel:
@@ -319,6 +323,8 @@ class TrackModel:
         self._modes_cache: dict[bytes, np.ndarray] = {}
         self._static_lu = None
         self._static_solver: "_Condensed | None" = None
+        self._alias_basis = None
+        self._alias_cache: dict = {}
         self._gravity_fields: dict | None = None
 
     # ------------------------------------------------------------------ sparse maps (lazy)
@@ -500,12 +506,52 @@ class TrackModel:
             c = self._cond_cache[h] = _Condensed(self, 1.0, 0.5 * h, 0.25 * h * h)
         return c
 
-    def step(self, s: TrackState, h: float, f1: np.ndarray) -> TrackState:
-        """One Newmark average-acceleration step of size h [s] with end-of-step force f1.
+    def alias_basis(self):
+        """The alias-class coordinates of this track (fmu_track.alias_classes.AliasBasis)."""
+        if self._alias_basis is None:
+            from fmu_track.alias_classes import AliasBasis
 
-        The linear system (M + h/2 C + h^2/4 K) a = r is solved by static condensation onto
-        the sleepers and ballast blocks (see _Condensed): O(N^2 + N K) per step instead of the
-        O((K + 2N + K~)^2) of a dense solve; same result to round-off (tested)."""
+            self._alias_basis = AliasBasis(self)
+        return self._alias_basis
+
+    def alias_step(self, h: float):
+        """The Newmark step over h [s] in alias-class coordinates (AliasStep, cached per h)."""
+        st = self._alias_cache.get(h)
+        if st is None:
+            from fmu_track.alias_classes import AliasStep
+
+            if len(self._alias_cache) > 4:
+                self._alias_cache.clear()
+            st = self._alias_cache[h] = AliasStep(self.alias_basis(), h)
+        return st
+
+    def hat_of(self, s: TrackState) -> np.ndarray:
+        """The state s in alias-class coordinates (R, 3b) (its ``hat`` when it has one)."""
+        return s.hat if s.hat is not None else self.alias_basis().to_hat(s.u, s.v, s.a)
+
+    def state_of_hat(self, Z: np.ndarray) -> TrackState:
+        """The TrackState of a state Z (R, 3b) in alias-class coordinates."""
+        uva = self.alias_basis().from_hat(Z)
+        return TrackState(uva[0], uva[1], uva[2], Z)
+
+    def step(self, s: TrackState, h: float, f1: np.ndarray) -> TrackState:
+        """One Newmark average-acceleration step of size h [s] with end-of-step force f1 [N].
+
+        In alias-class coordinates (fmu_track.alias_classes): the matrices are block diagonal
+        per class plus a rank-2 term, so a step is O(N) instead of the O((K + 2N + K~)^2) of a
+        dense solve (and the O(N^2) of :meth:`step_condensed`); same result to round-off (tested)."""
+        st, basis = self.alias_step(h), self.alias_basis()
+        Z = st.free_end(self.hat_of(s))
+        a = st.solve(basis.force_hat(f1))
+        b = basis.b
+        Z[:, :b] += (0.25 * h * h) * a
+        Z[:, b:2 * b] += (0.5 * h) * a
+        Z[:, 2 * b:] += a
+        return self.state_of_hat(Z)
+
+    def step_condensed(self, s: TrackState, h: float, f1: np.ndarray) -> TrackState:
+        """:meth:`step` by static condensation onto the sleepers and ballast blocks (see
+        _Condensed): O(N^2 + N K) per step; kept as a second method to test :meth:`step` against."""
         up = s.u + h * s.v + 0.25 * h * h * s.a
         vp = s.v + 0.5 * h * s.a
         rhs = f1 - self.dc * vp - self.dk * up - self.generalised_element_force(up, vp)
@@ -530,6 +576,8 @@ class TrackModel:
     def zone_values(self, s: TrackState, zone: np.ndarray):
         """Displacement (4, nz) and acceleration (4, nz) of rail, sleeper, ballast, layer 3, and
         the subgrade force (nz,) at the sleepers ``zone`` (index array) [m, m/s^2, N]."""
+        if s.hat is not None:
+            return self.alias_basis().zone_values(s.hat, zone)
         key = np.asarray(zone).tobytes()
         zv = self._zone_cache.get(key)
         if zv is None:

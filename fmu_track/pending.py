@@ -56,16 +56,21 @@ class PendingStep:
         return (self.x1 >= 0.0) & (self.x1 <= self.m.l)
 
     def _affine_map(self):
-        """(u_p, v_p, a_free, A_G): one condensed solve with 1 + n_loads right-hand sides."""
+        """(rail modal u1 and v1 with no end force (K,), A_G rail block (K, n_loads), the end
+        state with no end force in class coordinates (R, 3b), A_G there (R, b, n_loads)): one
+        step of fmu_track.alias_classes.AliasStep and its load response."""
         m, h = self.m, self.h
-        _, s = self._restart()
-        up = s.u + h * s.v + 0.25 * h * h * s.a
-        vp = s.v + 0.5 * h * s.a
-        cond = m._condensed(h)
-        a_free = cond.solve(-m.dc * vp - m.dk * up - m.generalised_element_force(up, vp))
+        basis, st = m.alias_basis(), m.alias_step(h)
+        Z0 = m.hat_of(self.s0).copy()
+        # the acceleration restarted for the load at t (rail modal unknowns: unit mass)
+        f0 = m.load_vector(self.x, self.P0)
+        Z0.reshape(-1)[basis.rail_flat3[2]] += (f0 - self.f_prev)[m.sl_r]
+        Z1 = st.free_end(Z0)
         # a load outside the track must carry no force (checked at the commit): no column
         Y1 = m.rail_modes_at(self.x1) * self._inside()[:, None]
-        return up, vp, a_free, cond.solve_rail(np.ascontiguousarray(Y1.T))
+        AG = st.load_response(basis.rail_slots(np.ascontiguousarray(Y1.T)))
+        flat = Z1.reshape(-1)
+        return flat[basis.rail_flat3[0]], flat[basis.rail_flat3[1]], basis.rail_modal(AG), Z1, AG
 
     # ------------------------------------------------------------------ any step count
     def _run(self, P1: np.ndarray, s: TrackState | None = None, P0: np.ndarray | None = None, zone: bool = True):
@@ -93,10 +98,14 @@ class PendingStep:
         key = P1.tobytes()
         if self._eval is None or self._eval[0] != key:
             if self._affine is not None:
-                up, vp, a_free, AG = self._affine
-                h = self.h
-                a1 = a_free + AG @ P1
-                s1 = TrackState(up + 0.25 * h * h * a1, vp + 0.5 * h * a1, a1)
+                _, _, _, Z1, AG = self._affine
+                h, R, b = self.h, Z1.shape[0], AG.shape[1]
+                aL = (AG.reshape(R * b, -1) @ P1).reshape(R, b)
+                Z = Z1.copy()
+                Z[:, :b] += (0.25 * h * h) * aL
+                Z[:, b:2 * b] += (0.5 * h) * aL
+                Z[:, 2 * b:] += aL
+                s1 = self.m.state_of_hat(Z)
                 f1 = self.m.load_vector(self.x1, P1)
             else:
                 s1, f1, env, pvals = self._run(P1)
@@ -140,12 +149,11 @@ class PendingStep:
             return YY @ s1.u[r], YY[:n] @ s1.v[r], self.compliance(YY[:n])
         proj = getattr(self, "_proj", None)
         if proj is None or key is None or proj[0] != key:
-            up, vp, a_free, AG = self._affine
-            r, h = self.m.sl_r, self.h
-            bu, bv = 0.25 * h * h, 0.5 * h
-            Gu = YY @ (bu * AG[r])
-            Gv = YY[:n] @ (bv * AG[r])
-            proj = self._proj = (key, YY @ (up[r] + bu * a_free[r]), Gu, YY[:n] @ (vp[r] + bv * a_free[r]), Gv)
+            u1, v1, AG = self._affine[:3]
+            h = self.h
+            Gu = YY @ ((0.25 * h * h) * AG)
+            Gv = YY[:n] @ ((0.5 * h) * AG)
+            proj = self._proj = (key, YY @ u1, Gu, YY[:n] @ v1, Gv)
         _, u0, Gu, v0, Gv = proj
         return u0 + Gu @ P1, v0 + Gv @ P1, Gu[:n]
 
@@ -154,7 +162,7 @@ class PendingStep:
         [m/N], (n_out, n_loads): exact for the affine end-of-step map."""
         m, h = self.m, self.h
         if self._affine is not None:
-            return Y_out @ (0.25 * h * h * self._affine[3][m.sl_r])
+            return Y_out @ (0.25 * h * h * self._affine[2])
         if self._gain_r is None:  # the homogeneous response: zero state, zero start force, unit end force
             nl = self.x.size
             gain = np.zeros((m.K, nl))

@@ -228,7 +228,7 @@ def test_condensed_step_equals_the_dense_reference_step(layer, block, monkeypatc
     s1.u[:] = np.random.default_rng(1).normal(size=m.n) * 1e-6
     s2 = s1.copy()
     for _ in range(100):
-        s1 = m.step(s1, 1e-4, f)
+        s1 = m.step_condensed(s1, 1e-4, f)
         s2 = m.step_reference(s2, 1e-4, f)
     np.testing.assert_allclose(s1.u, s2.u, rtol=0, atol=1e-12 * np.abs(s2.u).max())
     np.testing.assert_allclose(s1.a, s2.a, rtol=0, atol=1e-11 * np.abs(s2.a).max())

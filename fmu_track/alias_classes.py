@@ -1,0 +1,339 @@
+"""The track's Newmark step in alias-class coordinates: small blocks per class, O(N) per step.
+
+With the sleepers at x_i = (i - 1/2) d on the simply supported beam of length l = N d, the
+rail mode k sampled at the sleepers is sigma_k g_c q_c, where q_c (c = 1..N) are the columns
+of the orthonormal discrete sine basis Q_ic = sin(c pi (i - 1/2)/N) / ||.|| (DST-II), c the
+mode's alias class (k = c, 2N - c, 2N + c, 4N - c, ... mod 4N; k = 0 mod 2N: no class, the
+mode is zero at every sleeper), sigma_k = +-1 and g_c = sqrt(2/(m_r l)) ||sin(c pi (i-1/2)/N)||
+(the same for the asphalt beam's modes with m_sb). In the coordinates
+
+    rail and beam modes: themselves;  sleepers s = Q s^, ballast b = Q b^, lumped layer w = Q w^
+
+the pads, the sleeper-ballast springs, the ballast-layer springs and the subgrade couple only
+the unknowns of one class (the rail modes of class c with s^_c, s^_c with b^_c, b^_c with the
+beam modes of class c, or with w^_c), and the ballast shear chain L (the free-ended chain
+Laplacian) is Q diag(lambda_c) Q' - 2 (e_1 e_1' + e_N e_N') with lambda_c = 2 - 2 cos(c pi/N):
+the DST-II diagonalises the chain with antisymmetric ends (first and last diagonal entry 3
+instead of 1), so the free ends are a rank-2 correction. Every matrix of the track (M, C, K
+and S = c_m M + alpha C + beta K) is therefore B + w U U' with B block diagonal (one block
+of order b = w_r + 2 + w_3 per class: its rail modes, sleeper, ballast, its beam modes or the
+lumped layer) and U the two rows of Q at the end sleepers placed at the ballast unknowns;
+S^-1 = B^-1 - Z M2 Z' (Woodbury: Z = B^-1 U, M2 = w (I + w U'Z)^-1).
+
+A state is an array (R, 3b): per row [displacements | velocities | accelerations] of one
+class (rows N.. hold the modes without class; unused slots are zero). The Newmark
+average-acceleration step from Z0 with the end load f is exactly affine:
+
+    Z1 = T Z0 + Zf (F Z0) + [h^2/4; h/2; 1] (x) S^-1 f
+
+with T block diagonal (R, 3b, 3b), Zf (R 3b, 2) and F (2, R 3b): O(N b^2) per step instead of
+the dense condensed solve's O(N^2). The same discrete equations as TrackModel.step (equal to
+round-off, tests/test_alias_classes.py). Physics only (no FMI import).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def alias_classes(n_modes: int, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """Class index c - 1 (0..N-1, or -1: the mode is zero at the sleepers) and sign sigma_k
+    of the modes k = 1..n_modes of a simply supported beam sampled at N sleepers
+    x_i = (i - 1/2) l / N: sin(k pi x_i / l) = sigma_k sin(c pi x_i / l)."""
+    k = np.arange(1, n_modes + 1)
+    m = k % (4 * N)
+    sign = np.where(m > 2 * N, -1.0, 1.0)
+    m = np.where(m > 2 * N, m - 2 * N, m)
+    rep = np.where(m <= N, m, 2 * N - m)
+    return rep - 1, sign
+
+
+class _Slots:
+    """Where the modes of one beam (rail or asphalt) sit in the class rows: ``flat`` (n_modes,)
+    row * width + slot, ``coef`` (R, width) sigma_k g_c per slot (0: a mode without class or
+    an unused slot), ``used`` (R, width) bool, ``width``, ``extra`` rows for the modes without class."""
+
+    def __init__(self, n_modes: int, N: int, g: np.ndarray):
+        cls, sign = alias_classes(n_modes, N)
+        counts = np.bincount(cls[cls >= 0], minlength=N)
+        self.width = w = max(1, int(counts.max()) if counts.size else 1)
+        free = np.flatnonzero(cls < 0)
+        self.extra = -(-free.size // w)
+        self.cls, self.sign, self.free = cls, sign, free
+        self.g = g
+
+    def place(self, R: int):
+        w, N = self.width, self.g.size
+        n_modes = self.cls.size
+        row = np.empty(n_modes, dtype=np.intp)
+        slot = np.empty(n_modes, dtype=np.intp)
+        classed = np.flatnonzero(self.cls >= 0)
+        order = classed[np.argsort(self.cls[classed], kind="stable")]
+        c = self.cls[order]
+        starts = np.searchsorted(c, np.arange(N))
+        row[order] = c
+        slot[order] = np.arange(order.size) - starts[c]
+        row[self.free] = N + np.arange(self.free.size) // w
+        slot[self.free] = np.arange(self.free.size) % w
+        self.row, self.slot = row, slot
+        self.coef = np.zeros((R, w))
+        self.coef[row[order], slot[order]] = self.sign[order] * self.g[c]
+        self.used = np.zeros((R, w), dtype=bool)
+        self.used[row, slot] = True
+        # the mode index per (row, slot); n_modes for an unused slot (a zero appended to the vector)
+        self.mode_at = np.full((R, w), n_modes, dtype=np.intp)
+        self.mode_at[row, slot] = np.arange(n_modes)
+
+
+class AliasBasis:
+    """The class coordinates of a TrackModel (independent of the step size)."""
+
+    def __init__(self, m):
+        p, N = m.p, m.N
+        self.m, self.N, self.asphalt = m, N, m.asphalt
+        i = np.arange(N) + 0.5
+        sines = np.sin(np.outer(i, np.arange(1, N + 1)) * (math.pi / N))     # sin(c pi (i - 1/2)/N)
+        norms = np.sqrt((sines * sines).sum(axis=0))
+        self.Q = sines / norms                                               # orthonormal (N x N)
+        self.lam = 2.0 - 2.0 * np.cos(np.arange(1, N + 1) * (math.pi / N))
+        self.rail = _Slots(m.K, N, math.sqrt(2.0 / (p.m_r * m.l)) * norms)
+        self.beam = _Slots(m.n3, N, math.sqrt(2.0 / (p.m_sb * m.l)) * norms) if m.asphalt else None
+        self.R = R = N + max(self.rail.extra, self.beam.extra if self.beam else 0)
+        self.rail.place(R)
+        wr = self.rail.width
+        self.js, self.jb = wr, wr + 1                                         # sleeper, ballast slots
+        if m.asphalt:
+            self.beam.place(R)
+            self.j3 = np.arange(wr + 2, wr + 2 + self.beam.width)            # beam mode slots
+            self.b = wr + 2 + self.beam.width
+        else:
+            self.j3 = np.array([wr + 2])                                      # lumped layer slot
+            self.b = wr + 3
+        b = self.b
+        # unused slots: rows >= N have no sleeper, ballast or lumped layer
+        used = np.zeros((R, b), dtype=bool)
+        used[:, :wr] = self.rail.used
+        used[:N, self.js] = used[:N, self.jb] = True
+        if m.asphalt:
+            used[:, self.j3] = self.beam.used
+        else:
+            used[:N, self.j3[0]] = True
+        self.used = used
+        # flat indices into one (R, b) block of the modal unknowns
+        self.rail_flat = self.rail.row * b + self.rail.slot
+        self.beam_flat = self.beam.row * b + self.j3[0] + self.beam.slot if m.asphalt else None
+        q3 = np.arange(3)[:, None] * b
+        self.rail_flat3 = self.rail.row * 3 * b + q3 + self.rail.slot              # (3, K) into (R, 3b)
+        self.beam_flat3 = self.beam.row * 3 * b + q3 + self.j3[0] + self.beam.slot if m.asphalt else None
+        # the end rows of Q at the ballast unknowns: the shear chain's free-end correction
+        U = np.zeros((R, b, 2))
+        U[:N, self.jb, 0] = self.Q[0]
+        U[:N, self.jb, 1] = self.Q[-1]
+        self.U = U
+        self._zone: dict = {}
+
+    # ------------------------------------------------------------------ matrices
+    def blocks(self, cm: float, al: float, be: float) -> tuple[np.ndarray, float]:
+        """(B, w): c_m M + alpha C + beta K = B + w U U' with B (R, b, b) block diagonal (unit
+        diagonal at the unused slots) and w [N/m or N s/m per unit of U U']."""
+        m, p, N, b = self.m, self.m.p, self.N, self.b
+        e = lambda c, k: al * c + be * k   # noqa: E731
+        e_p, e_b, e_w, e_3, e_g = (e(p.C_p, p.K_p), e(p.C_b, p.K_b), e(p.C_w, p.K_w), e(m.c3, m.k3),
+                                   e(p.C_g, p.K_g))
+        diag = cm * m.mass + al * m.dc + be * m.dk
+        B = np.zeros((self.R, b, b))
+        rs, wr = self.rail, self.rail.width
+        d_r = np.append(diag[m.sl_r], 0.0)[rs.mode_at]                       # (R, wr)
+        B[:, :wr, :wr] = e_p * rs.coef[:, :, None] * rs.coef[:, None, :]
+        B[:, np.arange(wr), np.arange(wr)] += d_r
+        js, jb = self.js, self.jb
+        B[:N, :wr, js] = B[:N, js, :wr] = -e_p * rs.coef[:N]
+        B[:N, js, js] = cm * p.M_s + e_p + e_b
+        B[:N, js, jb] = B[:N, jb, js] = -e_b
+        B[:N, jb, jb] = cm * p.M_b + e_b + e_3 + e_w * self.lam
+        j3 = self.j3
+        if self.asphalt:
+            bs = self.beam
+            d_3 = np.append(diag[m.sl_3], 0.0)[bs.mode_at]
+            blk = (e_3 + e_g) * bs.coef[:, :, None] * bs.coef[:, None, :]
+            blk[:, np.arange(bs.width), np.arange(bs.width)] += d_3
+            B[:, j3[0]:j3[-1] + 1, j3[0]:j3[-1] + 1] = blk
+            B[:N, jb, j3] = B[:N, j3, jb] = -e_3 * bs.coef[:N]
+        else:
+            B[:N, jb, j3[0]] = B[:N, j3[0], jb] = -e_3
+            B[:N, j3[0], j3[0]] = cm * p.M_oc + e_3 + e_g
+        unused = ~self.used
+        B[unused] = 0.0
+        B.transpose(0, 2, 1)[unused] = 0.0
+        r, j = np.nonzero(unused)
+        B[r, j, j] = 1.0 if cm or al or be else 0.0
+        return B, -2.0 * e_w
+
+    def dense(self, cm: float, al: float, be: float) -> np.ndarray:
+        """The whole matrix (R b x R b) of :meth:`blocks` (tests)."""
+        B, w = self.blocks(cm, al, be)
+        R, b = self.R, self.b
+        out = np.zeros((R * b, R * b))
+        for r in range(R):
+            out[r * b:(r + 1) * b, r * b:(r + 1) * b] = B[r]
+        Uf = self.U.reshape(R * b, 2)
+        return out + w * (Uf @ Uf.T)
+
+    # ------------------------------------------------------------------ states
+    def to_hat(self, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The state (R, 3b) of the physical DOF vectors u, v, a (n,)."""
+        m, N = self.m, self.N
+        Z = np.zeros((self.R, 3, self.b))
+        flat = Z.reshape(-1)
+        phys = np.vstack([u, v, a])                                         # (3, n)
+        flat[self.rail_flat3] = phys[:, m.sl_r]
+        if self.asphalt:
+            flat[self.beam_flat3] = phys[:, m.sl_3]
+            hat = self.Q.T @ np.hstack([phys[:, m.sl_s].T, phys[:, m.sl_b].T])
+        else:
+            hat = self.Q.T @ np.hstack([phys[:, m.sl_s].T, phys[:, m.sl_b].T, phys[:, m.sl_3].T])
+        Z[:N, :, self.js] = hat[:, 0:3]
+        Z[:N, :, self.jb] = hat[:, 3:6]
+        if not self.asphalt:
+            Z[:N, :, self.j3[0]] = hat[:, 6:9]
+        return Z.reshape(self.R, 3 * self.b)
+
+    def from_hat(self, Z: np.ndarray) -> np.ndarray:
+        """Physical u, v, a as the rows of one (3, n) array from the state Z (R, 3b)."""
+        m, N = self.m, self.N
+        Z3 = Z.reshape(self.R, 3, self.b)
+        flat = Z.reshape(-1)
+        out = np.empty((3, m.n))
+        out[:, m.sl_r] = flat[self.rail_flat3]
+        cols = [Z3[:N, :, self.js], Z3[:N, :, self.jb]]
+        if self.asphalt:
+            out[:, m.sl_3] = flat[self.beam_flat3]
+        else:
+            cols.append(Z3[:N, :, self.j3[0]])
+        phys = self.Q @ np.hstack(cols)                                     # (N, 3 * levels)
+        out[:, m.sl_s] = phys[:, 0:3].T
+        out[:, m.sl_b] = phys[:, 3:6].T
+        if not self.asphalt:
+            out[:, m.sl_3] = phys[:, 6:9].T
+        return out
+
+    def force_hat(self, f: np.ndarray) -> np.ndarray:
+        """A generalised force vector f (n,) [N] in class coordinates (R, b)."""
+        m, N = self.m, self.N
+        F = np.zeros((self.R, self.b))
+        flat = F.reshape(-1)
+        flat[self.rail_flat] = f[m.sl_r]
+        if self.asphalt:
+            flat[self.beam_flat] = f[m.sl_3]
+            hat = self.Q.T @ np.column_stack([f[m.sl_s], f[m.sl_b]])
+        else:
+            hat = self.Q.T @ np.column_stack([f[m.sl_s], f[m.sl_b], f[m.sl_3]])
+            F[:N, self.j3[0]] = hat[:, 2]
+        F[:N, self.js] = hat[:, 0]
+        F[:N, self.jb] = hat[:, 1]
+        return F
+
+    def rail_slots(self, Yt: np.ndarray) -> np.ndarray:
+        """Rail modal vectors Yt (K, n_cols) placed in the rail slots: (R, w_r, n_cols)."""
+        ext = np.vstack([Yt, np.zeros((1, Yt.shape[1]))])
+        return ext[self.rail.mode_at]
+
+    def rail_modal(self, Z_part: np.ndarray) -> np.ndarray:
+        """The rail modal vector(s) (K, ...) of one (R, b, ...) block of class unknowns."""
+        return Z_part.reshape((self.R * self.b,) + Z_part.shape[2:])[self.rail_flat]
+
+    def _zone_ops(self, zone: np.ndarray):
+        key = np.asarray(zone).tobytes()
+        ops = self._zone.get(key)
+        if ops is None:
+            R, b, N = self.R, self.b, self.N
+            W = np.zeros((R, 3 * b, 9))
+            wr = self.rail.width
+            W[:, 0:wr, 0] = self.rail.coef                          # rail at the sleepers: u
+            W[:, 2 * b:2 * b + wr, 1] = self.rail.coef              # and a
+            W[:, self.js, 2] = W[:, 2 * b + self.js, 3] = 1.0       # sleeper u, a
+            W[:, self.jb, 4] = W[:, 2 * b + self.jb, 5] = 1.0       # ballast u, a
+            if self.asphalt:
+                c3, j3 = self.beam.coef, self.j3
+                W[:, j3, 6], W[:, b + j3, 7], W[:, 2 * b + j3, 8] = c3, c3, c3
+            else:
+                j = self.j3[0]
+                W[:, j, 6] = W[:, b + j, 7] = W[:, 2 * b + j, 8] = 1.0
+            ops = (np.ascontiguousarray(W[:N]), np.ascontiguousarray(self.Q[np.asarray(zone)]))
+            self._zone = {key: ops}
+        return ops
+
+    def zone_values(self, Z: np.ndarray, zone: np.ndarray):
+        """TrackModel.zone_values from the state Z: displacement (4, nz), acceleration (4, nz)
+        of rail, sleeper, ballast, layer 3 and the subgrade force (nz,) [m, m/s^2, N]."""
+        W, Qz = self._zone_ops(zone)
+        X = np.matmul(Z[:self.N, None, :], W)[:, 0, :]                     # (N, 9) class values
+        V = Qz @ X                                                          # (nz, 9)
+        p = self.m.p
+        return V[:, [0, 2, 4, 6]].T, V[:, [1, 3, 5, 8]].T, p.K_g * V[:, 6] + p.C_g * V[:, 7]
+
+
+class AliasStep:
+    """Newmark average acceleration over h [s] in class coordinates (see the module)."""
+
+    def __init__(self, basis: AliasBasis, h: float):
+        self.basis, self.h = basis, float(h)
+        R, b = basis.R, basis.b
+        hh, hv = 0.25 * h * h, 0.5 * h
+        Bs, ws = basis.blocks(1.0, hv, hh)
+        Bc, wc = basis.blocks(0.0, 1.0, 0.0)
+        Bk, wk = basis.blocks(0.0, 0.0, 1.0)
+        unused = ~basis.used
+        r_u, j_u = np.nonzero(unused)
+        Bc[r_u, j_u, j_u] = Bk[r_u, j_u, j_u] = 0.0        # no damping or stiffness at unused slots
+        Binv = np.linalg.inv(Bs)
+        U = basis.U
+        Z = np.einsum("rij,rjk->rik", Binv, U)              # B^-1 U (R, b, 2)
+        G = np.einsum("rjk,rjl->kl", U, Z)                  # U' B^-1 U (2, 2)
+        M2 = ws * np.linalg.inv(np.eye(2) + ws * G)         # S^-1 = B^-1 - Z M2 Z'
+        # the right-hand side -(C vp + K up) of the state Z0 = [u | v | a]:
+        # -[K, h K + C, h^2/4 K + h/2 C] Z0 = R_B Z0 + U g,  g = Gam Z0 (on the ballast unknowns)
+        RB = -np.concatenate([Bk, h * Bk + Bc, hh * Bk + hv * Bc], axis=2)          # (R, b, 3b)
+        cw = np.array([wk, h * wk + wc, hh * wk + hv * wc])
+        Gam = -(cw[None, None, :, None] * U.transpose(2, 0, 1)[:, :, None, :])     # (2, R, 3, b)
+        Gam = Gam.reshape(2, R, 3 * b)
+        TB = np.einsum("rij,rjk->rik", Binv, RB)            # B^-1 R_B (R, b, 3b)
+        ZRB = np.einsum("rik,rij->krj", Z, RB)              # Z' R_B (2, R, 3b)
+        # a_free = TB Z0 + Z (F Z0),  F = (I - M2 G) Gam - M2 Z' R_B
+        F = np.einsum("kl,lrj->krj", np.eye(2) - M2 @ G, Gam) - np.einsum("kl,lrj->krj", M2, ZRB)
+        # the end state: [u1; v1; a1] = P Z0 + [hh; hv; 1] a_free
+        P = np.zeros((R, 3 * b, 3 * b))
+        I = np.eye(b)
+        P[:, :b, :b], P[:, :b, b:2 * b], P[:, :b, 2 * b:] = I, h * I, hh * I
+        P[:, b:2 * b, b:2 * b], P[:, b:2 * b, 2 * b:] = I, hv * I
+        w3 = np.array([hh, hv, 1.0])
+        self.T = P + (w3[None, :, None, None] * TB[:, None, :, :]).reshape(R, 3 * b, 3 * b)
+        self.Zf = (w3[None, :, None, None] * Z[:, None, :, :]).reshape(R * 3 * b, 2)
+        self.F = np.ascontiguousarray(F.reshape(2, R * 3 * b))
+        wr = basis.rail.width
+        self.Binv_r = np.ascontiguousarray(Binv[:, :, :wr])          # rail columns (R, b, w_r)
+        self.Z_rt = np.ascontiguousarray(Z[:, :wr, :].reshape(-1, 2).T)  # (2, R w_r)
+        self.Z, self.M2, self.Binv = Z.reshape(R * b, 2), M2, Binv
+        self.w3 = w3
+
+    def free_end(self, Z0: np.ndarray) -> np.ndarray:
+        """End state (R, 3b) of the step from Z0 with no end load (the loads' part is
+        :meth:`load_response`)."""
+        out = np.matmul(self.T, Z0[:, :, None])[:, :, 0]
+        out += (self.Zf @ (self.F @ Z0.reshape(-1))).reshape(out.shape)
+        return out
+
+    def load_response(self, Ys: np.ndarray) -> np.ndarray:
+        """S^-1 of rail modal loads placed in the rail slots Ys (R, w_r, m): (R, b, m) [the end
+        accelerations per unit load; the end displacements are h^2/4 of them, velocities h/2]."""
+        a = self.Binv_r @ Ys
+        zf = self.Z_rt @ Ys.reshape(-1, Ys.shape[2])                    # Z' f (2, m)
+        a -= (self.Z @ (self.M2 @ zf)).reshape(a.shape)
+        return a
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """S^-1 rhs for rhs (R, b) in class coordinates."""
+        a = np.matmul(self.Binv, rhs[:, :, None])[:, :, 0]
+        a -= (self.Z @ (self.M2 @ (self.Z.T @ rhs.reshape(-1)))).reshape(a.shape)
+        return a
