@@ -236,7 +236,9 @@ class AliasBasis:
 
     def rail_slots(self, Yt: np.ndarray) -> np.ndarray:
         """Rail modal vectors Yt (K, n_cols) placed in the rail slots: (R, w_r, n_cols)."""
-        ext = np.vstack([Yt, np.zeros((1, Yt.shape[1]))])
+        ext = np.empty((Yt.shape[0] + 1, Yt.shape[1]))
+        ext[:-1] = Yt
+        ext[-1] = 0.0
         return ext[self.rail.mode_at]
 
     def rail_modal(self, Z_part: np.ndarray) -> np.ndarray:
@@ -310,6 +312,7 @@ class AliasStep:
         w3 = np.array([hh, hv, 1.0])
         self.T = P + (w3[None, :, None, None] * TB[:, None, :, :]).reshape(R, 3 * b, 3 * b)
         self.Zf = (w3[None, :, None, None] * Z[:, None, :, :]).reshape(R * 3 * b, 2)
+        self.TB = np.ascontiguousarray(TB)
         self.F = np.ascontiguousarray(F.reshape(2, R * 3 * b))
         wr = basis.rail.width
         self.Binv_r = np.ascontiguousarray(Binv[:, :, :wr])          # rail columns (R, b, w_r)
@@ -320,8 +323,19 @@ class AliasStep:
     def free_end(self, Z0: np.ndarray) -> np.ndarray:
         """End state (R, 3b) of the step from Z0 with no end load (the loads' part is
         :meth:`load_response`)."""
-        out = np.matmul(self.T, Z0[:, :, None])[:, :, 0]
-        out += (self.Zf @ (self.F @ Z0.reshape(-1))).reshape(out.shape)
+        h, b = self.h, self.basis.b
+        a = np.matmul(self.TB, Z0[:, :, None])[:, :, 0]
+        a += (self.Z @ (self.F @ Z0.reshape(-1))).reshape(a.shape)     # a_free (R, b)
+        out = np.empty_like(Z0)
+        u, v, acc = Z0[:, :b], Z0[:, b:2 * b], Z0[:, 2 * b:]
+        # u1 = u + h v + h^2/4 (a0 + a_free), v1 = v + h/2 (a0 + a_free), a1 = a_free
+        s = acc + a
+        np.multiply(s, 0.25 * h * h, out=out[:, :b])
+        out[:, :b] += u
+        out[:, :b] += h * v
+        np.multiply(s, 0.5 * h, out=out[:, b:2 * b])
+        out[:, b:2 * b] += v
+        out[:, 2 * b:] = a
         return out
 
     def load_response(self, Ys: np.ndarray) -> np.ndarray:

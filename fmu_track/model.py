@@ -147,8 +147,26 @@ def param_names() -> list[str]:
     return [f.name for f in fields(TrackParameters)]
 
 
+#: up to this many positions sine_modes factorises sin(k theta) (a few load points per call)
+FACTORED_SINES_MAX_POINTS = 16
+_FACTOR = 32
+
+
 def sine_modes(x: np.ndarray, n_modes: int, mass_per_length: float, length: float) -> np.ndarray:
-    """Mass-normalised simply supported modes Y_k(x), shape (len(x), n_modes) [kg^-0.5]."""
+    """Mass-normalised simply supported modes Y_k(x), shape (len(x), n_modes) [kg^-0.5].
+
+    For a few positions (the load points) sin(k theta), theta = pi x / l, is the imaginary
+    part of exp(i q M theta) exp(i r theta) with k = q M + r, M = 32: 2 sqrt(K)-odd complex
+    exponentials per point and one product per mode instead of K sines of arguments up to
+    K pi (the same accuracy: both carry the rounding of k theta, ~1e-13 at K = 640)."""
+    x = np.asarray(x, float)
+    if x.ndim == 1 and x.size <= FACTORED_SINES_MAX_POINTS:
+        th = x * (math.pi / length)
+        nq = (n_modes + _FACTOR) // _FACTOR
+        hi = np.exp(1j * np.multiply.outer(th, np.arange(nq) * float(_FACTOR)))    # (n, nq)
+        lo = np.exp(1j * np.multiply.outer(th, np.arange(_FACTOR, dtype=float)))   # (n, M)
+        z = (hi[:, :, None] * lo[:, None, :]).reshape(x.size, -1)[:, 1:n_modes + 1]
+        return z.imag * math.sqrt(2.0 / (mass_per_length * length))
     k = np.arange(1, n_modes + 1)
     t = np.outer(np.asarray(x, float), k)   # in place: the same operations as
     t *= math.pi                             # norm * sin(outer(x, k) * pi / l), no temporaries
@@ -248,20 +266,47 @@ class SleeperModes:
         return out
 
 
-@dataclass
 class TrackState:
-    """Dynamic state: displacement u, velocity v, acceleration a (all length n); ``hat``: the
-    same state in alias-class coordinates (fmu_track.alias_classes) when it was computed
-    there, else None (the arrays are not changed in place once made)."""
+    """Dynamic state: displacement u, velocity v, acceleration a (all length n) [m or modal
+    units, /s, /s^2]; ``hat``: the same state in alias-class coordinates (R, 3b)
+    (fmu_track.alias_classes) when it was computed there, else None. A state made from its
+    class coordinates (:meth:`of_hat`) computes u, v, a when first read. Assigning u, v or a
+    drops ``hat``; the arrays themselves are not changed in place."""
 
-    u: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    hat: np.ndarray | None = field(default=None, repr=False, compare=False)
+    __slots__ = ("_uva", "hat", "_basis")
+
+    def __init__(self, u: np.ndarray, v: np.ndarray, a: np.ndarray, hat: np.ndarray | None = None):
+        self._uva, self.hat, self._basis = [u, v, a], hat, None
+
+    @classmethod
+    def of_hat(cls, Z: np.ndarray, basis) -> "TrackState":
+        """The state of class coordinates Z (R, 3b) of ``basis`` (an AliasBasis)."""
+        s = cls.__new__(cls)
+        s._uva, s.hat, s._basis = None, Z, basis
+        return s
+
+    def _phys(self) -> list:
+        if self._uva is None:
+            uva = self._basis.from_hat(self.hat)
+            self._uva = [uva[0], uva[1], uva[2]]
+        return self._uva
+
+    def _set(self, i: int, value: np.ndarray) -> None:
+        self._phys()[i] = value
+        self.hat = None
+
+    u = property(lambda self: self._phys()[0], lambda self, x: self._set(0, x))
+    v = property(lambda self: self._phys()[1], lambda self, x: self._set(1, x))
+    a = property(lambda self: self._phys()[2], lambda self, x: self._set(2, x))
 
     def copy(self) -> "TrackState":
+        if self._uva is None:
+            return TrackState.of_hat(self.hat.copy(), self._basis)
         return TrackState(self.u.copy(), self.v.copy(), self.a.copy(),
                           None if self.hat is None else self.hat.copy())
+
+    def __repr__(self) -> str:
+        return f"TrackState(n={self.u.size})"
 
 
 class TrackModel:
@@ -530,9 +575,18 @@ class TrackModel:
         return s.hat if s.hat is not None else self.alias_basis().to_hat(s.u, s.v, s.a)
 
     def state_of_hat(self, Z: np.ndarray) -> TrackState:
-        """The TrackState of a state Z (R, 3b) in alias-class coordinates."""
-        uva = self.alias_basis().from_hat(Z)
-        return TrackState(uva[0], uva[1], uva[2], Z)
+        """The TrackState of a state Z (R, 3b) in alias-class coordinates (u, v, a computed
+        when first read)."""
+        return TrackState.of_hat(Z, self.alias_basis())
+
+    def restarted(self, s: TrackState, df: np.ndarray) -> TrackState:
+        """s with its acceleration restarted for a load vector changed by df [N] (zero
+        outside the rail modal block, where the mass is 1): a + df / M, same u and v."""
+        if s.hat is not None:
+            Z = s.hat.copy()
+            Z.reshape(-1)[self.alias_basis().rail_flat3[2]] += df[self.sl_r]
+            return TrackState.of_hat(Z, self.alias_basis())
+        return TrackState(s.u, s.v, s.a + df / self.mass)
 
     def step(self, s: TrackState, h: float, f1: np.ndarray) -> TrackState:
         """One Newmark average-acceleration step of size h [s] with end-of-step force f1 [N].
@@ -598,9 +652,11 @@ class TrackModel:
         ground = self.p.K_g * lay[:, 0] + self.p.C_g * lay[:, 1]
         return disp, acc, ground
 
-    def rail_modes_at(self, x: np.ndarray) -> np.ndarray:
-        """Rail mode shapes at positions x [m], shape (len(x), K)."""
-        return self._modes_cached(np.atleast_1d(np.asarray(x, float))).copy()
+    def rail_modes_at(self, x: np.ndarray, copy: bool = True) -> np.ndarray:
+        """Rail mode shapes at positions x [m], shape (len(x), K) (``copy`` False: the cached
+        array itself, not to be changed)."""
+        Y = self._modes_cached(np.atleast_1d(np.asarray(x, float)))
+        return Y.copy() if copy else Y
 
     def rail_mode_slopes_at(self, x: np.ndarray) -> np.ndarray:
         """dY_k/dx at positions x [m], shape (len(x), K) [kg^-0.5 m^-1]."""

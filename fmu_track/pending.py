@@ -67,8 +67,10 @@ class PendingStep:
         Z0.reshape(-1)[basis.rail_flat3[2]] += (f0 - self.f_prev)[m.sl_r]
         Z1 = st.free_end(Z0)
         # a load outside the track must carry no force (checked at the commit): no column
-        Y1 = m.rail_modes_at(self.x1) * self._inside()[:, None]
-        AG = st.load_response(basis.rail_slots(np.ascontiguousarray(Y1.T)))
+        inside = self._inside()
+        Y1 = m.rail_modes_at(self.x1, copy=False)
+        Ys = basis.rail_slots((Y1 if inside.all() else Y1 * inside[:, None]).T)   # (R, w_r, n_loads)
+        AG = st.load_response(Ys)
         flat = Z1.reshape(-1)
         return flat[basis.rail_flat3[0]], flat[basis.rail_flat3[1]], basis.rail_modal(AG), Z1, AG
 
@@ -133,8 +135,12 @@ class PendingStep:
         self.m.check_loads(self.x1, P1, names=names)
         s1, f1 = self.state_at(P1)
         env, pvals = self.zone_at(P1)
-        if not (np.isfinite(s1.u).all() and np.isfinite(s1.a).all()):
-            i = int(np.flatnonzero(~(np.isfinite(s1.u) & np.isfinite(s1.a)))[0])
+        # a state in class coordinates is finite when its class coordinates are (Q is orthogonal)
+        finite = np.isfinite(s1.hat).all() if s1.hat is not None else \
+            np.isfinite(s1.u).all() and np.isfinite(s1.a).all()
+        if not finite:
+            bad = np.flatnonzero(~(np.isfinite(s1.u) & np.isfinite(s1.a)))
+            i = int(bad[0]) if bad.size else 0
             raise ValueError(f"the track state became non-finite (degree of freedom {i}): numerical blow-up")
         return s1, f1, env, pvals
 

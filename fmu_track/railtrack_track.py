@@ -241,7 +241,7 @@ class RailtrackTrack(SafeSlave):
         # restart from the acceleration consistent with the force at the start of the step
         # (same u, v: only the force term changes), so that a load that jumps at a
         # communication point (zero-order hold) is still integrated to second order
-        s = TrackState(self.state.u, self.state.v, self.state.a + (f - self.f) / m.mass)
+        s = m.restarted(self.state, f - self.f)
         env = self.env.copy()
         for i in range(1, nsub + 1):
             if moving:  # first-order hold: the load vector at the end of each internal step
