@@ -1,20 +1,20 @@
 """Co-simulation vs monolithic solve of the default pass at the default step, and the cost per
 communication step against the track length (a 1 km track included).
 
-- ``ratio``: wall time of ``run(default scenario)`` (implicit co-simulation at 2e-3 s) over
+- ``ratio``: wall time of ``run(default scenario)`` (the default coupling at 2e-3 s) over
   that of the monolithic fixed-step solve of the same pass at the same step with the same
-  condensed track kernel (``solve_fixed_step(..., track_solver="condensed")``). At this
+  track kernel (``solve_fixed_step(..., track_solver="alias")``, the track FMU's alias-class step). At this
   step both solve the same discrete equations (bench/bench_equal_accuracy.py: equal error),
   so this is the ratio at equal accuracy. Medians of ``--repeat``; the headline values of
   both are printed (their relative difference).
 - ``length``: co-simulation on tracks of
   ``--lengths`` sleepers (default 160, 640, 1540 = 1 km at d = 0.65 m; K = K~ = 4N), run for
-  ``--end-time`` (default 0.05 s) and 6 times that: set-up (FMU loading and checks), start (initialisation: static
-  solve, factorisations, constant outputs; the run's wall time minus its steps) and the wall
-  time per communication step (the difference of the two runs over their step counts), with
-  the growth exponent of the per-step cost.
+  ``--end-time`` (default 0.3 s): set-up (FMU loading and checks), start (initialisation: static
+  solve, factorisations, constant outputs; the run's wall time minus its step loop) and the wall
+  time per communication step (the summary's ``stepping_wall_time`` over its
+  ``communication_steps``), with the growth exponent of the per-step cost.
 
-Usage: python bench/bench_cosim_ratio.py [--repeat 3] [--lengths 160 640 1540] [--end-time 0.05] [--scheme NAME]
+Usage: python bench/bench_cosim_ratio.py [--repeat 3] [--lengths 160 640 1540] [--end-time 0.3] [--scheme NAME]
 Prints a table and a final JSON line.
 """
 from __future__ import annotations
@@ -36,7 +36,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--lengths", type=int, nargs="*", default=[160, 640, 1540])
-    ap.add_argument("--end-time", type=float, default=0.05)
+    ap.add_argument("--end-time", type=float, default=0.3)
     ap.add_argument("--scheme", default=None, help="coupling scheme of the co-simulation (default: the scenario's, auto)")
     args = ap.parse_args(argv)
     fmus = ensure_fmus()
@@ -52,7 +52,7 @@ def main(argv=None) -> dict:
         co.append(t.s)
         with Timer() as t:
             m = solve_fixed_step(prob, h, plan.end_time, record_every=10**9, probe=probe, zone=zone,
-                                 track_solver="condensed")
+                                 track_solver="alias")
         mono.append(t.s)
     err = relative_errors(headline(r.summary), headline(m))
     ratio = statistics.median(co) / statistics.median(mono)
@@ -62,16 +62,12 @@ def main(argv=None) -> dict:
     rows = []
     print(f"{'N':>6}{'length [m]':>12}{'set-up [s]':>12}{'start [s]':>11}{'per step [ms]':>15}")
     for N in args.lengths:
-        walls = []
-        for T in (args.end_time, 6 * args.end_time):
-            s2 = sc.with_(track_parameters={"n_sleepers": N}, end_time=T)
-            with Timer() as t:
-                r = run(s2)
-            walls.append((t.s - r.summary["wall_time"], r.summary["wall_time"],
-                          round(r.summary["simulated_time"] / h)))
-        (setup, w1, n1), (_, w2, n2) = walls
-        per = (w2 - w1) / (n2 - n1)  # the start (static solve, factorisations, constant outputs) cancels
-        start = w1 - per * n1
+        s2 = sc.with_(track_parameters={"n_sleepers": N}, end_time=args.end_time)
+        with Timer() as t:
+            r = run(s2)
+        setup = t.s - r.summary["wall_time"]
+        per = r.summary["stepping_wall_time"] / r.summary["communication_steps"]   # the step loop alone
+        start = r.summary["wall_time"] - r.summary["stepping_wall_time"]
         length = N * 0.65
         rows.append({"N": N, "length": length, "setup": setup, "start": start, "per_step": per,
                      "status": r.summary["status"]})

@@ -37,7 +37,7 @@ def main(argv=None) -> dict:
     for h in (args.h_ref, 2 * args.h_ref):
         with Timer() as t:
             r = solve_fixed_step(prob, h, plan.end_time, record_every=10**9, probe=probe, zone=zone,
-                                 track_solver="condensed")
+                                 track_solver="alias")
         refs[h] = (headline(r), t.s)
     ref, ref_wall = refs[args.h_ref]
     ref_err = max(relative_errors(refs[2 * args.h_ref][0], ref).values()) / 3  # Richardson, order 2

@@ -38,7 +38,7 @@ def main(argv=None) -> dict:
     def mono(h):
         with Timer() as t:
             r = solve_fixed_step(prob, h, plan.end_time, record_every=10**9, probe=probe, zone=zone,
-                                 track_solver="condensed")
+                                 track_solver="alias")
         return headline(r), t.s
 
     ref, _ = mono(args.h_ref)

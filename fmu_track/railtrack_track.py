@@ -291,7 +291,11 @@ class RailtrackTrack(SafeSlave):
             return None
         s, e = self.state, self.env
         p, zero = self._pending, np.zeros(self.n_loads)
+        basis = self.model.alias_basis()
+        hat = s.hat.copy() if s.hat is not None else np.zeros((basis.R, 3 * basis.b))
         return {"u": s.u.copy(), "v": s.v.copy(), "a": s.a.copy(), "f": self.f.copy(),
+                # the class coordinates the state was computed in (bit for bit after a restore)
+                "hat": hat, "has_hat": s.hat is not None,
                 "env_max_disp": e.max_disp.copy(), "env_max_acc": e.max_acc.copy(), "env_max_ground": e.max_ground,
                 "t_x": self._t_x.copy(), "t_P": self._t_P.copy(),
                 # the pending step (force feedthrough): u..env above are the state at its start
@@ -310,7 +314,9 @@ class RailtrackTrack(SafeSlave):
             self.values = saved
         vec, four = ("<f8", (m.n,)), ("<f8", (4,))
         loads = ("<f8", (self.n_loads,))
-        return {"u": vec, "v": vec, "a": vec, "f": vec, "env_max_disp": four, "env_max_acc": four,
+        basis = m.alias_basis()
+        return {"u": vec, "v": vec, "a": vec, "f": vec, "hat": ("<f8", (basis.R, 3 * basis.b)), "has_hat": "bool",
+                "env_max_disp": four, "env_max_acc": four,
                 "env_max_ground": "number", "t_x": loads, "t_P": loads, "pending": "bool", "pending_h": "number",
                 "pending_x": loads, "pending_V": loads, "pending_P0": loads}
 
@@ -321,7 +327,8 @@ class RailtrackTrack(SafeSlave):
         else:
             if self.model is None or self._parameter_key() != self._model_params:
                 self._build_model()  # a serialised state of another instance (other parameters)
-            self.state = TrackState(obj["u"].copy(), obj["v"].copy(), obj["a"].copy())
+            self.state = TrackState(obj["u"].copy(), obj["v"].copy(), obj["a"].copy(),
+                                    np.array(obj["hat"], dtype=float) if obj["has_hat"] else None)
             self.env = Envelope(obj["env_max_disp"].copy(), obj["env_max_acc"].copy(), float(obj["env_max_ground"]))
             self.f = obj["f"].copy()
             self._t_x = np.array(obj["t_x"], dtype=float)

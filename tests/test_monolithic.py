@@ -271,12 +271,16 @@ def test_invalid_inputs():
         static_start(bad)
 
 
-def test_condensed_track_solver_equals_the_dense_one():
-    """track_solver="condensed" (the point-load solves of the track FMU's kernel) against the
-    plain dense LU of the whole track iteration matrix, through a loss of contact."""
+@pytest.mark.parametrize("solver", ["condensed", "alias"])
+def test_structured_track_solvers_equal_the_dense_one(solver):
+    """track_solver="condensed" (static condensation) and "alias" (the track FMU's kernel in
+    alias-class coordinates) against the plain dense LU of the whole track iteration matrix,
+    through a loss of contact."""
     pb = dip_problem()
     dense = solve_fixed_step(pb, 5e-5, 0.04)
-    cond = solve_fixed_step(pb, 5e-5, 0.04, track_solver="condensed")
+    fast = solve_fixed_step(pb, 5e-5, 0.04, track_solver=solver)
     for name in ("peak_force", "min_force", "max_subgrade_force"):
-        a, b = getattr(dense, name), getattr(cond, name)
+        a, b = getattr(dense, name), getattr(fast, name)
         assert abs(a - b) <= 1e-9 * abs(a), (name, a, b)
+    P_dense, P_fast = dense.data["contact_force[1]"], fast.data["contact_force[1]"]
+    np.testing.assert_allclose(P_fast, P_dense, rtol=0, atol=1e-9 * np.abs(P_dense).max())

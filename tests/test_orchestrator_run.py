@@ -96,7 +96,7 @@ def test_result_files_and_summary_fields(fmu_dir, tmp_path):
     assert {"series.csv", "summary.json", "contact_forces.png", "probe_deflections.png", "envelopes.png"} <= names
     s = json.loads((tmp_path / "summary.json").read_text())
     for key in ("peak_contact_force", "min_contact_force", "dynamic_amplification", "loss_of_contact_events",
-                "max_displacement", "max_abs_acceleration", "max_subgrade_force", "simulated_time", "wall_time",
+                "max_displacement", "max_abs_acceleration", "max_subgrade_force", "simulated_time", "wall_time", "stepping_wall_time", "communication_steps",
                 "scheme", "step", "fmus", "versions"):
         assert key in s
     assert s["fmus"]["track"]["guid"] and s["scenario"]["irregularity"]["seed"] == 1

@@ -211,7 +211,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
     recorder = None
     vehicle_set, track_set = dict(sc.vehicle_parameters), dict(sc.track_parameters)
     status, reason = "completed", ""
-    calls0, steps0 = 0, 0
+    calls0, steps0, stepping0 = 0, 0, None
     try:
         vehicle_set = _with_internal_step(sc, sc.vehicle_parameters, h, sysf.vehicle)
         extension = sysf.enable_feedthrough() if scheme.name == "feedthrough" else {}
@@ -238,6 +238,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
         P_max, P_min = P.copy(), P.copy()  # over every communication point, not only recorded ones
         scheme.start(sysf, P)
         calls0, steps0 = sysf.fmi_calls(), sysf.k
+        stepping0 = time.perf_counter()
         bar = _progress(plan.n_steps, progress)
         try:
             for k in range(1, plan.n_steps + 1):
@@ -267,6 +268,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
             raise
         status, reason = "failed", f"{type(exc).__name__}: {exc} (at t = {sysf.time:.6g} s)"
     wall = time.perf_counter() - wall0
+    stepping = time.perf_counter() - stepping0 if stepping0 is not None else 0.0
     fmi_calls = {"total": sysf.fmi_calls()}
     if recorder is not None and sysf.k > steps0:  # FMI calls per communication step while stepping
         fmi_calls["per_step"] = (fmi_calls["total"] - calls0) / (sysf.k - steps0)
@@ -282,6 +284,8 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
         "scenario": as_dict(sc), "scheme": scheme.name, "step": h,
         "continuous_loads": {"track": sysf.track_ramps, "vehicle": sysf.vehicle_ramps},
         "simulated_time": sysf.time, "wall_time": wall,
+        # the step loop alone (wall_time less the initialisation and static start) [s]
+        "stepping_wall_time": stepping, "communication_steps": sysf.k - steps0,
         "static_forces": sysf.static_forces.tolist(),
         "loss_of_contact_events": (monitor.events.tolist() if recorder is not None else []),
         "loss_of_contact_time": (monitor.time_lost.tolist() if recorder is not None else []),
