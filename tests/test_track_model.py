@@ -274,3 +274,23 @@ def test_folded_sleeper_modes_equal_the_dense_products(K):
     np.testing.assert_allclose(op.tdot(y), m.phi.T @ y, rtol=0, atol=tol * 10)
     zone = np.arange(5, 17)
     np.testing.assert_allclose(op.rows(zone).dot(X), m.phi[zone] @ X, rtol=0, atol=tol * 10)
+
+
+def test_factorised_load_point_modes_equal_the_direct_sines():
+    # sine_modes for a few positions (the load points) by exp(i q M theta) exp(i r theta):
+    # the direct sines of the same arguments to the rounding of k theta (K pi x / l <= K pi)
+    import math
+
+    from fmu_track.model import FACTORED_SINES_MAX_POINTS, sine_modes
+
+    l, m_r, K = 104.0, 60.0, 1283
+    x = np.array([0.0, 1e-3, 10.0, 12.45, 51.99, 103.7, l])
+    assert x.size <= FACTORED_SINES_MAX_POINTS
+    fast = sine_modes(x, K, m_r, l)
+    direct = math.sqrt(2.0 / (m_r * l)) * np.sin(np.outer(x, np.arange(1, K + 1)) * math.pi / l)
+    assert fast.shape == (x.size, K)
+    np.testing.assert_allclose(fast, direct, rtol=0, atol=1e-12 * math.sqrt(2.0 / (m_r * l)))
+    # many positions (the sleepers) take the direct path: the same values
+    many = np.linspace(0.0, l, FACTORED_SINES_MAX_POINTS + 1)
+    np.testing.assert_allclose(sine_modes(many, K, m_r, l)[:x.size], sine_modes(many[:x.size], K, m_r, l),
+                               rtol=0, atol=1e-12 * math.sqrt(2.0 / (m_r * l)))
