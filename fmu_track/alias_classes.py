@@ -224,6 +224,8 @@ class AliasBasis:
         F = np.zeros((self.R, self.b))
         flat = F.reshape(-1)
         flat[self.rail_flat] = f[m.sl_r]
+        if not f[m.K:].any():        # a load vector: the rail modal block only
+            return F
         if self.asphalt:
             flat[self.beam_flat] = f[m.sl_3]
             hat = self.Q.T @ np.column_stack([f[m.sl_s], f[m.sl_b]])

@@ -462,6 +462,15 @@ class TrackModel:
                     f"{nx} = {xj!r} is outside the track [0, {self.l:g}] m while {nP} = {Pj!r} N is non-zero"
                 )
 
+    def check_finite(self, s: TrackState) -> None:
+        """ValueError naming the first non-finite degree of freedom of s (a state in class
+        coordinates is checked there: it is finite exactly when they are, Q being orthogonal)."""
+        finite = np.isfinite(s.hat).all() if s.hat is not None else np.isfinite(s.u).all() and np.isfinite(s.a).all()
+        if not finite:
+            bad = np.flatnonzero(~(np.isfinite(s.u) & np.isfinite(s.a)))
+            i = int(bad[0]) if bad.size else 0
+            raise ValueError(f"the track state became non-finite (degree of freedom {i}): numerical blow-up")
+
     # ------------------------------------------------------------------ states
     def zero_state(self) -> TrackState:
         z = np.zeros(self.n)

@@ -135,13 +135,7 @@ class PendingStep:
         self.m.check_loads(self.x1, P1, names=names)
         s1, f1 = self.state_at(P1)
         env, pvals = self.zone_at(P1)
-        # a state in class coordinates is finite when its class coordinates are (Q is orthogonal)
-        finite = np.isfinite(s1.hat).all() if s1.hat is not None else \
-            np.isfinite(s1.u).all() and np.isfinite(s1.a).all()
-        if not finite:
-            bad = np.flatnonzero(~(np.isfinite(s1.u) & np.isfinite(s1.a)))
-            i = int(bad[0]) if bad.size else 0
-            raise ValueError(f"the track state became non-finite (degree of freedom {i}): numerical blow-up")
+        self.m.check_finite(s1)
         return s1, f1, env, pvals
 
     def rail_outputs(self, YY: np.ndarray, n: int, P1: np.ndarray, key=None):

@@ -249,9 +249,7 @@ class RailtrackTrack(SafeSlave):
             s = m.step(s, dt, f)
             zvals, pvals = self._zone_and_probe(s)
             env.update_from(*zvals)
-        if not (np.isfinite(s.u).all() and np.isfinite(s.a).all()):
-            i = int(np.flatnonzero(~(np.isfinite(s.u) & np.isfinite(s.a)))[0])
-            raise ValueError(f"the track state became non-finite (degree of freedom {i}): numerical blow-up")
+        m.check_finite(s)
         self.state, self.env, self.f = s, env, f
         self._publish(pvals)
 

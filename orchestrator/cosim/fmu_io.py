@@ -97,9 +97,13 @@ class Channel:
     buf: object  # ctypes array of fmi2Real
     n: int
     orders: object = None  # ctypes array of derivative orders (1), made by set_derivatives
+    view: np.ndarray | None = None  # the buffer as a numpy array (no copy)
+
+    def __post_init__(self):
+        self.view = np.ctypeslib.as_array(self.buf)
 
     def array(self) -> np.ndarray:
-        return np.ctypeslib.as_array(self.buf)
+        return self.view
 
 
 def typed_value(vtype: str, text):
@@ -262,11 +266,10 @@ class FmuSlave:
     def get(self, ch: Channel) -> np.ndarray:
         """Current values of the channel (a fresh copy) [units of the variables]."""
         self.fmu.fmi2GetReal(self.fmu.component, ch.vrs, ch.n, ch.buf)
-        return np.array(ch.buf[:], dtype=float)
+        return ch.view.copy()
 
     def set(self, ch: Channel, values) -> None:
-        for i, v in enumerate(values):
-            ch.buf[i] = float(v)
+        ch.view[:] = values
         self.fmu.fmi2SetReal(self.fmu.component, ch.vrs, ch.n, ch.buf)
 
     @property
@@ -278,8 +281,7 @@ class FmuSlave:
         """fmi2SetRealInputDerivatives, first order, for the channel's inputs (one call)."""
         if ch.orders is None:
             ch.orders = (ctypes.c_int * ch.n)(*([1] * ch.n))
-        for i, v in enumerate(values):
-            ch.buf[i] = float(v)
+        ch.view[:] = values
         self.fmu.fmi2SetRealInputDerivatives(self.fmu.component, ch.vrs, ch.n, ch.orders, ch.buf)
 
     def set_start_values(self, values: dict) -> None:
