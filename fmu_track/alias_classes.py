@@ -37,6 +37,11 @@ import math
 import numpy as np
 
 
+#: from this many sleepers on, the zone values are transformed by FFT (O(N log N)) instead of
+#: the zone rows of Q (O(N n_zone)); below it the dense rows are faster
+ZONE_FFT_MIN_SLEEPERS = 512
+
+
 def alias_classes(n_modes: int, N: int) -> tuple[np.ndarray, np.ndarray]:
     """Class index c - 1 (0..N-1, or -1: the mode is zero at the sleepers) and sign sigma_k
     of the modes k = 1..n_modes of a simply supported beam sampled at N sleepers
@@ -264,16 +269,34 @@ class AliasBasis:
             else:
                 j = self.j3[0]
                 W[:, j, 6] = W[:, b + j, 7] = W[:, 2 * b + j, 8] = 1.0
-            ops = (np.ascontiguousarray(W[:N]), np.ascontiguousarray(self.Q[np.asarray(zone)]))
+            zone = np.asarray(zone)
+            if N >= ZONE_FFT_MIN_SLEEPERS:   # Q X by one FFT of length 2N per column (below)
+                c = np.arange(1, N + 1)
+                i = np.arange(N) + 0.5
+                norms = np.sqrt((np.sin(np.outer(i, c) * (math.pi / N)) ** 2).sum(axis=0))
+                ops = (np.ascontiguousarray(W[:N]), None, zone, np.exp(-0.5j * math.pi * c / N) / norms)
+            else:
+                ops = (np.ascontiguousarray(W[:N]), np.ascontiguousarray(self.Q[zone]), zone, None)
             self._zone = {key: ops}
         return ops
+
+    def _sleeper_values(self, X: np.ndarray, Qz, zone, twiddle) -> np.ndarray:
+        """Q[zone] X for class values X (N, m): the dense rows, or for long tracks the DST-III
+        by FFT: sum_c X_c sin(c pi (2i - 1)/(2N)) / ||.|| = 2N Im(ifft(a))_i with a_c =
+        X_c exp(-i pi c/(2N)) / ||.|| (c = 1..N, zero elsewhere, length 2N)."""
+        if Qz is not None:
+            return Qz @ X
+        N = self.N
+        a = np.zeros((2 * N, X.shape[1]), complex)
+        a[1:N + 1] = X * twiddle[:, None]
+        return (2 * N) * np.fft.ifft(a, axis=0)[1:N + 1][zone].imag
 
     def zone_values(self, Z: np.ndarray, zone: np.ndarray):
         """TrackModel.zone_values from the state Z: displacement (4, nz), acceleration (4, nz)
         of rail, sleeper, ballast, layer 3 and the subgrade force (nz,) [m, m/s^2, N]."""
-        W, Qz = self._zone_ops(zone)
+        W, Qz, zi, tw = self._zone_ops(zone)
         X = np.matmul(Z[:self.N, None, :], W)[:, 0, :]                     # (N, 9) class values
-        V = Qz @ X                                                          # (nz, 9)
+        V = self._sleeper_values(X, Qz, zi, tw)                             # (nz, 9)
         p = self.m.p
         return V[:, [0, 2, 4, 6]].T, V[:, [1, 3, 5, 8]].T, p.K_g * V[:, 6] + p.C_g * V[:, 7]
 

@@ -95,8 +95,12 @@ def test_load_response_equals_the_condensed_point_load_solve(layer):
     # the rail modal block read directly from the class layout
     np.testing.assert_allclose(basis.rail_modal(hat), ref[m.sl_r], rtol=0, atol=1e-12 * np.abs(ref[m.sl_r]).max())
 
+@pytest.mark.parametrize("fft", [False, True], ids=["dense-rows", "fft"])
 @pytest.mark.parametrize("layer", [LAYER_LUMPED, LAYER_ASPHALT])
-def test_zone_values_in_class_coordinates_equal_the_physical_ones(layer):
+def test_zone_values_in_class_coordinates_equal_the_physical_ones(layer, fft, monkeypatch):
+    import fmu_track.alias_classes as ac
+
+    monkeypatch.setattr(ac, "ZONE_FFT_MIN_SLEEPERS", 3 if fft else 10**9)   # forced on a short track
     m = _model(layer, 30, 120, 90)
     rng = np.random.default_rng(5)
     s = TrackState(*(rng.normal(size=m.n) for _ in range(3)))
