@@ -22,12 +22,13 @@ S^-1 = B^-1 - Z M2 Z' (Woodbury: Z = B^-1 U, M2 = w (I + w U'Z)^-1).
 
 A state is an array (R, 3b): per row [displacements | velocities | accelerations] of one
 class (rows N.. hold the modes without class; unused slots are zero). The Newmark
-average-acceleration step from Z0 with the end load f is exactly affine:
+average-acceleration step from Z0 with the end load f is exactly affine: the end acceleration
 
-    Z1 = T Z0 + Zf (F Z0) + [h^2/4; h/2; 1] (x) S^-1 f
+    a1 = T_B Z0 + Z (F Z0) + S^-1 f
 
-with T block diagonal (R, 3b, 3b), Zf (R 3b, 2) and F (2, R 3b): O(N b^2) per step instead of
-the dense condensed solve's O(N^2). The same discrete equations as TrackModel.step (equal to
+with T_B = B^-1 R_B block diagonal (R, b, 3b) (R_B: the blocks of -[K, h K + C, h^2/4 K +
+h/2 C]), F (2, R 3b) two functionals, and u1, v1 from the Newmark predictor: O(N b^2) per step
+instead of the dense condensed solve's O(N^2). The same discrete equations as TrackModel.step (equal to
 round-off, tests/test_alias_classes.py). Physics only (no FMI import).
 """
 from __future__ import annotations
@@ -316,7 +317,7 @@ class AliasStep:
         Bc[r_u, j_u, j_u] = Bk[r_u, j_u, j_u] = 0.0        # no damping or stiffness at unused slots
         Binv = np.linalg.inv(Bs)
         U = basis.U
-        Z = np.einsum("rij,rjk->rik", Binv, U)              # B^-1 U (R, b, 2)
+        Z = Binv @ U                                        # B^-1 U (R, b, 2)
         G = np.einsum("rjk,rjl->kl", U, Z)                  # U' B^-1 U (2, 2)
         M2 = ws * np.linalg.inv(np.eye(2) + ws * G)         # S^-1 = B^-1 - Z M2 Z'
         # the right-hand side -(C vp + K up) of the state Z0 = [u | v | a]:
@@ -325,25 +326,18 @@ class AliasStep:
         cw = np.array([wk, h * wk + wc, hh * wk + hv * wc])
         Gam = -(cw[None, None, :, None] * U.transpose(2, 0, 1)[:, :, None, :])     # (2, R, 3, b)
         Gam = Gam.reshape(2, R, 3 * b)
-        TB = np.einsum("rij,rjk->rik", Binv, RB)            # B^-1 R_B (R, b, 3b)
+        TB = Binv @ RB                                      # B^-1 R_B (R, b, 3b)
         ZRB = np.einsum("rik,rij->krj", Z, RB)              # Z' R_B (2, R, 3b)
         # a_free = TB Z0 + Z (F Z0),  F = (I - M2 G) Gam - M2 Z' R_B
         F = np.einsum("kl,lrj->krj", np.eye(2) - M2 @ G, Gam) - np.einsum("kl,lrj->krj", M2, ZRB)
-        # the end state: [u1; v1; a1] = P Z0 + [hh; hv; 1] a_free
-        P = np.zeros((R, 3 * b, 3 * b))
-        I = np.eye(b)
-        P[:, :b, :b], P[:, :b, b:2 * b], P[:, :b, 2 * b:] = I, h * I, hh * I
-        P[:, b:2 * b, b:2 * b], P[:, b:2 * b, 2 * b:] = I, hv * I
-        w3 = np.array([hh, hv, 1.0])
-        self.T = P + (w3[None, :, None, None] * TB[:, None, :, :]).reshape(R, 3 * b, 3 * b)
-        self.Zf = (w3[None, :, None, None] * Z[:, None, :, :]).reshape(R * 3 * b, 2)
+        # the end state: [u1; v1; a1] = P Z0 + [hh; hv; 1] a_free (P: the Newmark predictor;
+        # free_end applies it by vector operations)
         self.TB = np.ascontiguousarray(TB)
         self.F = np.ascontiguousarray(F.reshape(2, R * 3 * b))
         wr = basis.rail.width
         self.Binv_r = np.ascontiguousarray(Binv[:, :, :wr])          # rail columns (R, b, w_r)
         self.Z_rt = np.ascontiguousarray(Z[:, :wr, :].reshape(-1, 2).T)  # (2, R w_r)
         self.Z, self.M2, self.Binv = Z.reshape(R * b, 2), M2, Binv
-        self.w3 = w3
 
     def free_end(self, Z0: np.ndarray) -> np.ndarray:
         """End state (R, 3b) of the step from Z0 with no end load (the loads' part is
