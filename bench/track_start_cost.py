@@ -5,7 +5,7 @@ ALn 668's four static wheel loads at the start, the zone = the middle 40 %), one
 the model (mode shapes, alias fold), the static solver (the condensed inverse with the
 stiffness alone) and the static start, the self-weight fields, the quasi-static envelope
 (``TrackModel.quasi_static_envelope``) and the Newmark solver of the first step
-(``_condensed(h)``), in seconds, with the growth exponent of each from the first to the last N;
+(``alias_step(h)``: the class blocks and their inverses), in seconds, with the growth exponent of each from the first to the last N;
 ``--reference N ...`` also times the envelope's oracle (one product per shift,
 ``quasi_static_envelope_reference``) at those N and prints the largest relative difference.
 
@@ -47,7 +47,7 @@ def start_parts(N: int, reference: bool) -> dict:
     env = m.quasi_static_envelope(LOADS_X, LOADS_P, zone)
     t["envelope"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    m._condensed(2e-3)
+    m.alias_step(2e-3)
     t["step_solver"] = time.perf_counter() - t0
     t["total"] = sum(t[k] for k in PARTS)
     if reference:

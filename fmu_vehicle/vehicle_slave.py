@@ -7,6 +7,7 @@ A vehicle FMU subclasses :class:`VehicleSlave` and provides ``variable_specs(con
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Callable, Mapping
 
@@ -79,13 +80,15 @@ def wheel_outputs(model: LinearVehicle, static_forces: np.ndarray, q: np.ndarray
                   x0: float, speed: float, elapsed: float) -> dict[str, float]:
     """Values of the wheel outputs at ``elapsed`` = t - t_start [s]."""
     pos = model.wheel_positions(x0, speed, elapsed)
-    out: dict[str, float] = {}
-    for j, dof in enumerate(model.wheel_dofs, start=1):
-        out[f"wheel[{j}].displacement"] = float(q[dof])
-        out[f"wheel[{j}].velocity"] = float(v[dof])
-        out[f"wheel[{j}].x"] = float(pos[j - 1])
-        out[f"wheel[{j}].static_force"] = float(static_forces[j - 1])
-    return out
+    dofs = list(model.wheel_dofs)
+    n = len(dofs)
+    vals = np.column_stack([q[dofs], v[dofs], pos[:n], static_forces[:n]]).ravel().tolist()
+    return dict(zip(_wheel_output_names(n), vals))
+
+
+@functools.lru_cache(maxsize=16)
+def _wheel_output_names(n: int) -> tuple[str, ...]:
+    return tuple(f"wheel[{j}].{q}" for j in range(1, n + 1) for q in ("displacement", "velocity", "x", "static_force"))
 
 
 def wheel_start_displacements(values: Mapping[str, Any], n_wheels: int) -> np.ndarray:

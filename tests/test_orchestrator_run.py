@@ -101,3 +101,20 @@ def test_result_files_and_summary_fields(fmu_dir, tmp_path):
         assert key in s
     assert s["fmus"]["track"]["guid"] and s["scenario"]["irregularity"]["seed"] == 1
     assert r.series.dtype.names[0] == "time"
+
+
+def test_sanity_check_catches_non_finite_and_out_of_bound_values():
+    # the master's per-step check (one combined test for the usual case): NaN in any channel
+    # and a displacement beyond the bound both stop the run, naming the quantity and the wheel
+    from types import SimpleNamespace
+
+    from orchestrator.cosim.run import BlowUp, _check_sane
+
+    ok = np.array([1e-3, 2e-3])
+    _check_sane(SimpleNamespace(z_w=ok, z_r=ok), np.array([4e4, 4e4]), 0.1, 0.05)
+    for field, value, text in (("P", np.nan, "contact force of wheel 2"), ("z_r", np.nan, "rail displacement of wheel 2"),
+                               ("z_w", 0.2, "wheel displacement of wheel 2"), ("z_r", -0.06, "rail displacement of wheel 2")):
+        arrs = {"P": np.array([4e4, 4e4]), "z_w": ok.copy(), "z_r": ok.copy()}
+        arrs[field][1] = value
+        with pytest.raises(BlowUp, match=text):
+            _check_sane(SimpleNamespace(z_w=arrs["z_w"], z_r=arrs["z_r"]), arrs["P"], 0.1, 0.05)
