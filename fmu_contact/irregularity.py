@@ -661,13 +661,18 @@ class RampedProfile(Profile):
     def x_max(self) -> float:
         return self.base.x_max
 
+    def _s(self, x):
+        return np.clip((np.asarray(x, float) - self.x_start) / self.length, 0.0, 1.0)
+
+    def _weight(self, s):
+        return 0.5 - 0.5 * np.cos(np.pi * s)
+
     def _w(self, x):
-        s = np.clip((np.asarray(x, float) - self.x_start) / self.length, 0.0, 1.0)
-        return 0.5 - 0.5 * np.cos(np.pi * s), 0.5 * np.pi / self.length * np.sin(np.pi * s)
+        s = self._s(x)
+        return self._weight(s), 0.5 * np.pi / self.length * np.sin(np.pi * s)
 
     def __call__(self, x) -> np.ndarray:
-        w, _ = self._w(x)
-        return w * self.base(x)
+        return self._weight(self._s(x)) * self.base(x)
 
     def slope(self, x) -> np.ndarray:
         w, dw = self._w(x)
