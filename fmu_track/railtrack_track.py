@@ -155,7 +155,7 @@ class RailtrackTrack(SafeSlave):
     def get_real(self, vrs):
         if self._pending is not None:
             ok, _ = self._guard("fmi2GetReal", self._follow_end_force, vrs)
-        slope = any(vr in self._slope_vrs for vr in vrs)  # slopes are computed when read
+        slope = not self._slope_vrs.isdisjoint(vrs)  # slopes are computed when read
         if self._dirty or (slope and self._slope_stale):
             ok, _ = self._guard("fmi2GetReal", self._update_load_outputs, slope)
         return super().get_real(vrs)
@@ -169,7 +169,7 @@ class RailtrackTrack(SafeSlave):
         if shown is None or shown[0] != key:
             self._dirty = True
             shown = self._shown = (key, False)
-        if not shown[1] and any(vr in self._zone_vrs for vr in vrs):
+        if not shown[1] and not self._zone_vrs.isdisjoint(vrs):
             env, pvals = self._pending.zone_at(P1)
             self._publish_zone(env, pvals)
             self._shown = (key, True)

@@ -251,7 +251,7 @@ class VehicleSlave(SafeSlave):
         compliances; the diagnostics too when one of them is read."""
         P1 = self._forces_now()
         key = P1.tobytes()
-        diagnostics = any(vr not in self._wheel_vrs for vr in vrs)
+        diagnostics = not self._wheel_vrs.issuperset(vrs)
         if key == self._shown_key[0] and (self._shown_key[1] or not diagnostics):
             return
         model, p = self._model, self._params
