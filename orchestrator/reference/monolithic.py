@@ -572,16 +572,16 @@ def solve_fixed_step(
     # track: LU of S_t = M + h/2 C + h^2/4 K (TrackModel's cache) and its rail columns
     if track_solver not in ("dense", "condensed", "alias"):
         raise ValueError(f"track_solver = {track_solver!r} is not one of ['alias', 'condensed', 'dense']")
-    if track_solver == "alias":
-        return _solve_fixed_step_alias(problem, h, t_end, record_every, probe, zone, initial, newton_rtol,
-                                       max_newton, wall0)
-    condensed = track_solver == "condensed"
-    e_r = np.zeros((trk.n, K_modes))
-    e_r[np.arange(K_modes) + sl_r.start, np.arange(K_modes)] = 1.0
-    if condensed:  # the point-load solves per step (the track FMU's kernel, _Condensed.solve_rail)
+    condensed, alias = track_solver == "condensed", track_solver == "alias"
+    if alias:  # the track FMU's kernel: the state in alias-class coordinates Z (R, 3b)
+        basis, ast = trk.alias_basis(), trk.alias_step(h)
+        b_cls, ur_idx = basis.b, basis.rail_flat3[0]
+    elif condensed:  # the point-load solves per step (_Condensed.solve_rail)
         cs = trk._condensed(h)
         sinv_r = None
     else:
+        e_r = np.zeros((trk.n, K_modes))
+        e_r[np.arange(K_modes) + sl_r.start, np.arange(K_modes)] = 1.0
         lu_t = trk._lu(h)
         sinv_r = sla.lu_solve(lu_t, e_r, check_finite=False)     # S_t^-1 E_r, n x K
         w_rr = sinv_r[sl_r, :]                                   # K x K block
@@ -602,6 +602,8 @@ def solve_fixed_step(
     a = trk.acceleration(u, v, trk.load_vector(x, P))
     qdd = veh.accelerations(q, qd, P)
 
+    Z = basis.to_hat(u, v, a) if alias else None
+
     capacity = n_steps // record_every + 2
     rec = _Recorder(problem, probe_i, zone_i, capacity)
     rec.every_step(u, v, a, P, None)
@@ -609,20 +611,25 @@ def solve_fixed_step(
     iters_total, iters_max = 0, 0
     for k in range(1, n_steps + 1):
         x = _positions_at_step(problem, k, h)
-        Y = trk.rail_modes_at(x)
+        Y = trk.rail_modes_at(x, copy=False)
         # track predictor and force-free acceleration
-        up = u + h * v + hh * a
-        vp = v + 0.5 * h * a
-        if condensed:
-            rhs = -trk.internal_force(up, vp)
-            a_free = cs.solve(rhs)
-            a_unit = cs.solve_rail(np.ascontiguousarray(Y.T))   # S_t^-1 of unit loads at x, n x n_w
-            A_t = hh * (Y @ a_unit[sl_r])
+        if alias:
+            Zf = ast.free_end(Z)                                 # the end state without the loads
+            a_unit = ast.load_response(basis.rail_slots(Y.T))    # S_t^-1 of unit loads at x (R, b, n_w)
+            A_t = hh * (Y @ basis.rail_modal(a_unit))
+            z_r_free = Y @ Zf.reshape(-1)[ur_idx]
         else:
-            rhs = -(trk.dc * vp + trk.dk * up) - trk.GT @ (trk.cc * (trk.G @ vp) + trk.kc * (trk.G @ up))
-            a_free = sla.lu_solve(lu_t, rhs, check_finite=False)
-            A_t = hh * (Y @ w_rr @ Y.T)
-        z_r_free = Y @ (up[sl_r] + hh * a_free[sl_r])
+            up = u + h * v + hh * a
+            vp = v + 0.5 * h * a
+            if condensed:
+                a_free = cs.solve(-trk.internal_force(up, vp))
+                a_unit = cs.solve_rail(np.ascontiguousarray(Y.T))   # S_t^-1 of unit loads at x, n x n_w
+                A_t = hh * (Y @ a_unit[sl_r])
+            else:
+                rhs = -(trk.dc * vp + trk.dk * up) - trk.GT @ (trk.cc * (trk.G @ vp) + trk.kc * (trk.G @ up))
+                a_free = sla.lu_solve(lu_t, rhs, check_finite=False)
+                A_t = hh * (Y @ w_rr @ Y.T)
+            z_r_free = Y @ (up[sl_r] + hh * a_free[sl_r])
         # vehicle predictor and contact-free acceleration
         qp = q + h * qd + hh * qdd
         qdp = qd + 0.5 * h * qdd
@@ -633,21 +640,33 @@ def solve_fixed_step(
         iters_total += it
         iters_max = max(iters_max, it)
         # end-of-step state with the converged forces
-        if condensed:
-            a = a_free + a_unit @ P
+        if alias:
+            aL = (a_unit.reshape(-1, a_unit.shape[2]) @ P).reshape(Zf.shape[0], b_cls)
+            Z = Zf
+            Z[:, :b_cls] += hh * aL
+            Z[:, b_cls:2 * b_cls] += 0.5 * h * aL
+            Z[:, 2 * b_cls:] += aL
+            s = trk.state_of_hat(Z)     # u, v, a made when read (the records)
+            finite = bool(np.isfinite(Z).all())
         else:
-            a = a_free + sinv_r @ (Y.T @ P)
-        u = up + hh * a
-        v = vp + 0.5 * h * a
+            if condensed:
+                a = a_free + a_unit @ P
+            else:
+                a = a_free + sinv_r @ (Y.T @ P)
+            u = up + hh * a
+            v = vp + 0.5 * h * a
+            s = TrackState(u, v, a)
+            finite = math.isfinite(float(u @ u))
         qdd = qdd_free - sinv_b @ P
         q = qp + hh * qdd
         qd = qdp + 0.5 * h * qdd
-        if not (math.isfinite(float(u @ u)) and math.isfinite(float(q @ q))):
+        if not (finite and math.isfinite(float(q @ q))):
             raise RuntimeError(f"non-finite state at step {k} (t = {problem.t0 + k * h:.6g} s)")
-        rec.every_step(u, v, a, P, h)
+        rec.every_step_state(s, P, h)
         if k % record_every == 0 or k == n_steps:
-            z_r = Y @ u[sl_r]
-            rec.store(problem.t0 + k * h, x, P, q[wd], z_r, z_0, u, v, a, q, qd, qdd)
+            z_r = Y @ s.u[sl_r]
+            rec.store(problem.t0 + k * h, x, P, q[wd], z_r, z_0, s.u, s.v, s.a, q, qd, qdd)
+    u, v = s.u, s.v
     stats = {
         "h": float(h),
         "n_steps": n_steps,
@@ -660,95 +679,6 @@ def solve_fixed_step(
         "n_vehicle_dofs": veh.n_dof,
     }
     return _result("fixed_step", rec, p_s, probe_i, zone_i, MonolithicState(u, v, q, qd),
-                   problem.t0 + n_steps * h, stats)
-
-
-def _solve_fixed_step_alias(problem, h, t_end, record_every, probe, zone, initial, newton_rtol, max_newton,
-                            wall0) -> MonolithicResult:
-    """solve_fixed_step with the track in alias-class coordinates (the track FMU's kernel):
-    the same Newmark equations, the track state kept as its class coordinates Z (R, 3b)."""
-    trk, veh, con, prof = problem.track, problem.vehicle, problem.contact, problem.profile
-    if int(record_every) != record_every or record_every < 1:
-        raise ValueError(f"record_every = {record_every!r} must be an integer >= 1")
-    record_every = int(record_every)
-    n_steps = _step_count(problem.t0, t_end, h)
-    problem.check_on_track(problem.t0 + n_steps * h)
-    probe_i, zone_i = _probe_zone(trk, probe, zone)
-    p_s = veh.static_state(np.zeros(veh.n_wheels)).forces
-    tol = newton_rtol * float(np.max(np.abs(p_s)))
-    c_h = con.c_h
-    wd = list(veh.wheel_dofs)
-    sl_r = trk.sl_r
-    hh, hv = 0.25 * h * h, 0.5 * h
-    basis, st = trk.alias_basis(), trk.alias_step(h)
-    b = basis.b
-    ur_idx = basis.rail_flat3[0]
-    s_v = veh.mass + hv * veh.damping + hh * veh.stiffness
-    lu_v = sla.lu_factor(s_v)
-    sinv_b = sla.lu_solve(lu_v, veh.input_matrix)
-    A_v = hh * sinv_b[wd, :]
-    f_g = veh.gravity_load
-
-    st0 = _initial_state(problem, initial)
-    u, v, q, qd = st0.u, st0.v, st0.q, st0.qd
-    x = _positions_at_step(problem, 0, h)
-    Y = trk.rail_modes_at(x)
-    z_r = Y @ u[sl_r]
-    z_0 = prof(x)
-    P = con.force(q[wd], z_r, z_0)
-    a = trk.acceleration(u, v, trk.load_vector(x, P))
-    qdd = veh.accelerations(q, qd, P)
-    Z = basis.to_hat(u, v, a)
-
-    capacity = n_steps // record_every + 2
-    rec = _Recorder(problem, probe_i, zone_i, capacity)
-    rec.every_step(u, v, a, P, None)
-    rec.store(problem.t0, x, P, q[wd], z_r, z_0, u, v, a, q, qd, qdd)
-    iters_total, iters_max = 0, 0
-    for k in range(1, n_steps + 1):
-        x = _positions_at_step(problem, k, h)
-        Y = trk.rail_modes_at(x, copy=False)
-        Zf = st.free_end(Z)                                   # the track's end state without the loads
-        AG = st.load_response(basis.rail_slots(Y.T))          # S^-1 of unit loads at x (R, b, n_w)
-        AG_r = basis.rail_modal(AG)
-        A_t = hh * (Y @ AG_r)
-        z_r_free = Y @ Zf.reshape(-1)[ur_idx]
-        qp = q + h * qd + hh * qdd
-        qdp = qd + hv * qdd
-        qdd_free = sla.lu_solve(lu_v, f_g - veh.damping @ qdp - veh.stiffness @ qp)
-        z_w_free = qp[wd] + hh * qdd_free[wd]
-        z_0 = prof(x)
-        P, delta, it = _solve_contact(z_w_free - z_r_free - z_0, A_v + A_t, P, c_h, tol, max_newton)
-        iters_total += it
-        iters_max = max(iters_max, it)
-        aL = (AG.reshape(-1, AG.shape[2]) @ P).reshape(Zf.shape[0], b)
-        Z = Zf
-        Z[:, :b] += hh * aL
-        Z[:, b:2 * b] += hv * aL
-        Z[:, 2 * b:] += aL
-        qdd = qdd_free - sinv_b @ P
-        q = qp + hh * qdd
-        qd = qdp + hv * qdd
-        if not (np.isfinite(Z).all() and math.isfinite(float(q @ q))):
-            raise RuntimeError(f"non-finite state at step {k} (t = {problem.t0 + k * h:.6g} s)")
-        s = trk.state_of_hat(Z)
-        rec.every_step_state(s, P, h)
-        if k % record_every == 0 or k == n_steps:
-            z_r = Y @ Z.reshape(-1)[ur_idx]
-            rec.store(problem.t0 + k * h, x, P, q[wd], z_r, z_0, s.u, s.v, s.a, q, qd, qdd)
-    s = trk.state_of_hat(Z)
-    stats = {
-        "h": float(h),
-        "n_steps": n_steps,
-        "newton_iterations": iters_total,
-        "newton_iterations_mean": iters_total / n_steps,
-        "newton_iterations_max": iters_max,
-        "newton_tolerance": tol,
-        "wall_time": _time.perf_counter() - wall0,
-        "n_track_dofs": trk.n,
-        "n_vehicle_dofs": veh.n_dof,
-    }
-    return _result("fixed_step", rec, p_s, probe_i, zone_i, MonolithicState(s.u, s.v, q, qd),
                    problem.t0 + n_steps * h, stats)
 
 
