@@ -138,6 +138,8 @@ class AliasBasis:
         U[:N, self.jb, 1] = self.Q[-1]
         self.U = U
         self._zone: dict = {}
+        self._coef_r_col = np.ascontiguousarray(self.rail.coef[:N, :, None])
+        self._coef_3_col = np.ascontiguousarray(self.beam.coef[:N, :, None]) if m.asphalt else None
 
     # ------------------------------------------------------------------ matrices
     def blocks(self, cm: float, al: float, be: float) -> tuple[np.ndarray, float]:
@@ -257,27 +259,15 @@ class AliasBasis:
         key = np.asarray(zone).tobytes()
         ops = self._zone.get(key)
         if ops is None:
-            R, b, N = self.R, self.b, self.N
-            W = np.zeros((R, 3 * b, 9))
-            wr = self.rail.width
-            W[:, 0:wr, 0] = self.rail.coef                          # rail at the sleepers: u
-            W[:, 2 * b:2 * b + wr, 1] = self.rail.coef              # and a
-            W[:, self.js, 2] = W[:, 2 * b + self.js, 3] = 1.0       # sleeper u, a
-            W[:, self.jb, 4] = W[:, 2 * b + self.jb, 5] = 1.0       # ballast u, a
-            if self.asphalt:
-                c3, j3 = self.beam.coef, self.j3
-                W[:, j3, 6], W[:, b + j3, 7], W[:, 2 * b + j3, 8] = c3, c3, c3
-            else:
-                j = self.j3[0]
-                W[:, j, 6] = W[:, b + j, 7] = W[:, 2 * b + j, 8] = 1.0
+            N = self.N
             zone = np.asarray(zone)
             if N >= ZONE_FFT_MIN_SLEEPERS:   # Q X by one FFT of length 2N per column (below)
                 c = np.arange(1, N + 1)
                 i = np.arange(N) + 0.5
                 norms = np.sqrt((np.sin(np.outer(i, c) * (math.pi / N)) ** 2).sum(axis=0))
-                ops = (np.ascontiguousarray(W[:N]), None, zone, np.exp(-0.5j * math.pi * c / N) / norms)
+                ops = (None, zone, np.exp(-0.5j * math.pi * c / N) / norms)
             else:
-                ops = (np.ascontiguousarray(W[:N]), np.ascontiguousarray(self.Q[zone]), zone, None)
+                ops = (np.ascontiguousarray(self.Q[zone]), zone, None)
             self._zone = {key: ops}
         return ops
 
@@ -295,8 +285,19 @@ class AliasBasis:
     def zone_values(self, Z: np.ndarray, zone: np.ndarray):
         """TrackModel.zone_values from the state Z: displacement (4, nz), acceleration (4, nz)
         of rail, sleeper, ballast, layer 3 and the subgrade force (nz,) [m, m/s^2, N]."""
-        W, Qz, zi, tw = self._zone_ops(zone)
-        X = np.matmul(Z[:self.N, None, :], W)[:, 0, :]                     # (N, 9) class values
+        Qz, zi, tw = self._zone_ops(zone)
+        N, b, wr = self.N, self.b, self.rail.width
+        Z3 = Z[:N].reshape(N, 3, b)
+        X = np.empty((N, 9))                                                 # class values
+        fold = np.matmul(Z3[:, :, :wr], self._coef_r_col)                    # rail at the sleepers: u, v, a
+        X[:, 0], X[:, 1] = fold[:, 0, 0], fold[:, 2, 0]
+        X[:, 2], X[:, 3] = Z3[:, 0, self.js], Z3[:, 2, self.js]
+        X[:, 4], X[:, 5] = Z3[:, 0, self.jb], Z3[:, 2, self.jb]
+        if self.asphalt:
+            j3 = self.j3
+            X[:, 6:9] = np.matmul(Z3[:, :, j3[0]:j3[-1] + 1], self._coef_3_col)[:, :, 0]
+        else:
+            X[:, 6:9] = Z3[:, :, self.j3[0]]
         V = self._sleeper_values(X, Qz, zi, tw)                             # (nz, 9)
         p = self.m.p
         return V[:, [0, 2, 4, 6]].T, V[:, [1, 3, 5, 8]].T, p.K_g * V[:, 6] + p.C_g * V[:, 7]
