@@ -244,6 +244,79 @@ class AliasBasis:
         F[:N, self.jb] = hat[:, 1]
         return F
 
+    def vectors_of(self, X: np.ndarray) -> np.ndarray:
+        """Physical DOF vectors (n, m) of class values X (R, b, m) (one quantity per slot, e.g.
+        displacements): the inverse of :meth:`force_hat` column by column."""
+        m, N = self.m, self.N
+        Rb = self.R * self.b
+        flat = X.reshape(Rb, -1)
+        out = np.empty((m.n, flat.shape[1]))
+        out[m.sl_r] = flat[self.rail_flat]
+        levels = [X[:N, self.js], X[:N, self.jb]]
+        if self.asphalt:
+            out[m.sl_3] = flat[self.beam_flat]
+        else:
+            levels.append(X[:N, self.j3[0]])
+        phys = self.Q @ np.hstack(levels)
+        k = flat.shape[1]
+        out[m.sl_s], out[m.sl_b] = phys[:, :k], phys[:, k:2 * k]
+        if not self.asphalt:
+            out[m.sl_3] = phys[:, 2 * k:]
+        return out
+
+    def static(self) -> "AliasSolve":
+        """K^-1 in class coordinates (cached)."""
+        if getattr(self, "_static", None) is None:
+            self._static = AliasSolve(self, 0.0, 0.0, 1.0)
+        return self._static
+
+    def rail_class_response(self) -> np.ndarray:
+        """u (K,): per rail mode k of class c, ((D_c + K_p g_c^2 sigma sigma')^-1 sigma)_k, the
+        static rail response of the class to its sleeper coupling (the rail block of K per
+        class, D_c = diag(omega_k^2)); 0 for the modes without class."""
+        m, rs = self.m, self.rail
+        wr = rs.width
+        d = np.append(m.dk[m.sl_r], 1.0)[rs.mode_at][:self.N]              # (N, wr); unused: 1
+        sig = np.where(rs.used[:self.N], np.sign(rs.coef[:self.N]), 0.0)
+        g = self.rail.g
+        A = (m.p.K_p * g[:, None, None] ** 2) * sig[:, :, None] * sig[:, None, :]
+        A[:, np.arange(wr), np.arange(wr)] += d
+        uc = np.linalg.solve(A, sig[:, :, None])[:, :, 0]                    # (N, wr)
+        out = np.zeros(m.K)
+        classed = rs.row < self.N
+        out[classed] = uc[rs.row[classed], rs.slot[classed]]
+        return out
+
+    def zone_rail_influence(self, zone: np.ndarray, chunk: int = 64):
+        """The rail modal parts W (K x m, by chunks of m <= ``chunk`` columns) of K^-1 c for
+        the zone quantities q = c' u (rail at the sleeper, sleeper, ballast, layer 3: 4 nz
+        columns in that order), with Zc (N x m) such that W_k = u_k Zc_c(k)
+        (:meth:`rail_class_response`): Zc_c = g_c (t_c + K_p s^_c), t_c the quantity's rail
+        coefficient Q_ic (rail quantities), s^_c the sleeper coefficient of K^-1 c."""
+        m, N, b = self.m, self.N, self.b
+        zone = np.asarray(zone, dtype=int).ravel()
+        Qz = self.Q[zone]                                                    # (nz, N)
+        nz = zone.size
+        solver, wr, K_p = self.static(), self.rail.width, m.p.K_p
+        for c0 in range(0, 4 * nz, chunk):
+            cols = np.arange(c0, min(c0 + chunk, 4 * nz))
+            kind, idx = np.divmod(cols, nz)
+            q = Qz[idx].T                                                    # (N, m): Q_i,c per column
+            rhs = np.zeros((self.R, b, cols.size))
+            t = np.where(kind == 0, 1.0, 0.0)
+            rhs[:N, :wr] = self.rail.coef[:N, :, None] * (q * t)[:, None, :]
+            rhs[:N, self.js] = q * (kind == 1)
+            rhs[:N, self.jb] = q * (kind == 2)
+            if self.asphalt:
+                j3 = self.j3
+                rhs[:N, j3[0]:j3[-1] + 1] = self.beam.coef[:N, :, None] * (q * (kind == 3))[:, None, :]
+            else:
+                rhs[:N, self.j3[0]] = q * (kind == 3)
+            x = solver.solve(rhs)
+            W = x.reshape(self.R * b, -1)[self.rail_flat]                     # (K, m)
+            Zc = self.rail.g[:, None] * (q * t + K_p * x[:N, self.js])
+            yield Zc, W
+
     def rail_slots(self, Yt: np.ndarray) -> np.ndarray:
         """Rail modal vectors Yt (K, n_cols) placed in the rail slots: (R, w_r, n_cols)."""
         ext = np.empty((Yt.shape[0] + 1, Yt.shape[1]))
@@ -303,6 +376,29 @@ class AliasBasis:
         return V[:, [0, 2, 4, 6]].T, V[:, [1, 3, 5, 8]].T, p.K_g * V[:, 6] + p.C_g * V[:, 7]
 
 
+class AliasSolve:
+    """S^-1 for S = c_m M + alpha C + beta K in class coordinates: B^-1 - Z M2 Z' (Woodbury)."""
+
+    def __init__(self, basis: AliasBasis, cm: float, al: float, be: float):
+        B, w = basis.blocks(cm, al, be)
+        self.basis, self.Binv = basis, np.linalg.inv(B)
+        R, b = basis.R, basis.b
+        Z = self.Binv @ basis.U                              # B^-1 U (R, b, 2)
+        G = np.einsum("rjk,rjl->kl", basis.U, Z)              # U' B^-1 U (2, 2)
+        self.G, self.w = G, w
+        self.M2 = w * np.linalg.inv(np.eye(2) + w * G)
+        self.Zb = Z                                          # (R, b, 2)
+        self.Z = Z.reshape(R * b, 2)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """S^-1 rhs for rhs (R, b) or (R, b, m) in class coordinates."""
+        col = rhs.ndim == 2
+        r3 = rhs[:, :, None] if col else rhs
+        x = self.Binv @ r3
+        x -= (self.Z @ (self.M2 @ (self.Z.T @ r3.reshape(self.Z.shape[0], -1)))).reshape(x.shape)
+        return x[:, :, 0] if col else x
+
+
 class AliasStep:
     """Newmark average acceleration over h [s] in class coordinates (see the module)."""
 
@@ -310,17 +406,13 @@ class AliasStep:
         self.basis, self.h = basis, float(h)
         R, b = basis.R, basis.b
         hh, hv = 0.25 * h * h, 0.5 * h
-        Bs, ws = basis.blocks(1.0, hv, hh)
         Bc, wc = basis.blocks(0.0, 1.0, 0.0)
         Bk, wk = basis.blocks(0.0, 0.0, 1.0)
         unused = ~basis.used
         r_u, j_u = np.nonzero(unused)
         Bc[r_u, j_u, j_u] = Bk[r_u, j_u, j_u] = 0.0        # no damping or stiffness at unused slots
-        Binv = np.linalg.inv(Bs)
-        U = basis.U
-        Z = Binv @ U                                        # B^-1 U (R, b, 2)
-        G = np.einsum("rjk,rjl->kl", U, Z)                  # U' B^-1 U (2, 2)
-        M2 = ws * np.linalg.inv(np.eye(2) + ws * G)         # S^-1 = B^-1 - Z M2 Z'
+        self.S = S = AliasSolve(basis, 1.0, hv, hh)          # S^-1 = B^-1 - Z M2 Z'
+        Binv, Z, G, M2, U = S.Binv, S.Zb, S.G, S.M2, basis.U
         # the right-hand side -(C vp + K up) of the state Z0 = [u | v | a]:
         # -[K, h K + C, h^2/4 K + h/2 C] Z0 = R_B Z0 + U g,  g = Gam Z0 (on the ballast unknowns)
         RB = -np.concatenate([Bk, h * Bk + Bc, hh * Bk + hv * Bc], axis=2)          # (R, b, 3b)
@@ -338,7 +430,7 @@ class AliasStep:
         wr = basis.rail.width
         self.Binv_r = np.ascontiguousarray(Binv[:, :, :wr])          # rail columns (R, b, w_r)
         self.Z_rt = np.ascontiguousarray(Z[:, :wr, :].reshape(-1, 2).T)  # (2, R w_r)
-        self.Z, self.M2, self.Binv = Z.reshape(R * b, 2), M2, Binv
+        self.Z, self.M2 = Z.reshape(R * b, 2), M2
 
     def free_end(self, Z0: np.ndarray) -> np.ndarray:
         """End state (R, 3b) of the step from Z0 with no end load (the loads' part is
@@ -368,6 +460,4 @@ class AliasStep:
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """S^-1 rhs for rhs (R, b) in class coordinates."""
-        a = np.matmul(self.Binv, rhs[:, :, None])[:, :, 0]
-        a -= (self.Z @ (self.M2 @ (self.Z.T @ rhs.reshape(-1)))).reshape(a.shape)
-        return a
+        return self.S.solve(rhs)

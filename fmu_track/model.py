@@ -478,10 +478,21 @@ class TrackModel:
 
     def static_state(self, f: np.ndarray) -> TrackState:
         """Static equilibrium K u = f, zero velocity and acceleration (f may be (n, m): m
-        right-hand sides, u then (n, m))."""
-        if self._static_solver is None:
-            self._static_solver = _Condensed(self, 0.0, 0.0, 1.0)
-        u = self._static_solver.solve(np.asarray(f, float))
+        right-hand sides, u then (n, m)); solved in alias-class coordinates (O(N) per
+        right-hand side)."""
+        f = np.asarray(f, float)
+        basis = self.alias_basis()
+        cols = f[:, None] if f.ndim == 1 else f
+        rhs = np.stack([basis.force_hat(cols[:, j]) for j in range(cols.shape[1])], axis=2)
+        u = basis.vectors_of(basis.static().solve(rhs))
+        u = u[:, 0] if f.ndim == 1 else u
+        z = np.zeros_like(u)
+        return TrackState(u, z.copy(), z.copy())
+
+    def static_state_condensed(self, f: np.ndarray) -> TrackState:
+        """:meth:`static_state` by static condensation onto the sleepers and ballast
+        (_Condensed with the stiffness alone, O(N^3) once; kept as a second method)."""
+        u = self._static_solver_().solve(np.asarray(f, float))
         z = np.zeros_like(u)
         return TrackState(u, z.copy(), z.copy())
 
@@ -772,7 +783,7 @@ class TrackModel:
 
         Influence lines (Maxwell-Betti): the zone quantity q = c' u with K u = f has
         q(s) = sum_j P_j Y(x_j + s) . w_q with w_q the rail modal part of K^-1 c
-        (:meth:`_zone_rail_influence`). For the shifts with every load on the track
+        (AliasBasis.zone_rail_influence: K^-1 in alias-class coordinates). For the shifts with every load on the track
         q(s_m) = norm Im(sum_k a_k w_qk exp(i k pi m dx / l)), a_k = sum_j P_j exp(i k pi x_j / l):
         when 2 l / dx is an integer M (the default d/20 gives 40 N) and K < M / 2, that is one
         inverse real FFT of length M per zone quantity for all those shifts (O(N^2 log N) in
@@ -801,21 +812,19 @@ class TrackModel:
         F_part = norm * _partial_loads(roots, m_idx[part], on_track[part], a)
         # the FFT's half spectrum: Im(sum_k b_k w^km) = irfft(C)_m with C_k = -i M b_k / 2
         spec = (-0.5j * Mi * norm) * a.sum(axis=0)
-        S = self._static_solver_()
         fold = self.phi_op.fold is not None
         V = None
         if fold and part.size:
-            # F_part S_rr^-1 Phi' = V Phi0' with V = F_part S_rr^-1 F' (n_part x N): S_rr^-1 is
-            # block diagonal by alias class, so V sums the columns of F_part per class with the
-            # weights u = S_rr^-1 s (s: the modes' fold signs; S_rr symmetric)
+            # the rail part of K^-1 c is W_k = u_k Zc_c(k) per alias class (u: the class's static
+            # rail response to its sleeper coupling, AliasBasis.rail_class_response), so
+            # F_part W = V Zc with V (n_part x N) the sums of the columns of F_part per class
+            # weighted by u
             order, sg, starts = self.phi_op.fold
-            s = np.zeros(self.K)
-            s[order] = sg
-            u = S.Sinv_r @ s
+            u = self.alias_basis().rail_class_response()
             V = np.add.reduceat(F_part[:, order] * u[order], starts, axis=1)
         best = []
         C = None
-        for Z, W in self._zone_rail_influence(zone):                 # chunks: W = S_rr^-1 Phi' G
+        for Z, W in self.alias_basis().zone_rail_influence(zone):   # chunks: W (K x m), Z (N x m)
             cur = np.full(W.shape[1], -np.inf)
             if bins:
                 if C is None or C.shape[0] != W.shape[1]:
@@ -850,36 +859,6 @@ class TrackModel:
             raise ValueError(f"resolution = {resolution!r} m must be finite and > 0")
         m_idx = np.arange(math.ceil((-x.max()) / dx - 1e-9), math.floor((self.l - x.min()) / dx + 1e-9) + 1)
         return x, P, zone, dx, m_idx
-
-    def _zone_rail_influence(self, zone, chunk: int = 64):
-        """The rail modal parts w_q (K x m, by chunks of m <= ``chunk`` columns) of K^-1 c for
-        the zone quantities q = c' u: rail at the sleeper, sleeper, ballast, layer 3 (4 nz
-        columns in that order). By the static condensation (:class:`_Condensed` with
-        c_m = c_c = 0): every such w_q is S_rr^-1 Phi' g_q with an N-vector g_q, from the
-        condensed inverse A^-1 and the N x N couplings P_r = Phi S_rr^-1 Phi' (and P_3):
-        rail g = e_i + e_p^2 A_ss P_r e_i, sleeper e_p A_ss e_i, ballast e_p A_sb e_i, layer 3
-        e_p e_3 A_sb P_3 e_i (lumped: e_p e_3 d_3 A_sb e_i). The same numbers as the rail part
-        of :meth:`static_state` on those c, to round-off (tested)."""
-        S, N = self._static_solver_(), self.N
-        zone = np.asarray(zone, dtype=int).ravel()
-        A_ss, A_sb = S.A_inv[:N, :N], S.A_inv[:N, N:]
-        nz = zone.size
-        rail = S.e_p * S.e_p * (A_ss @ S.P_r[:, zone])
-        rail[zone, np.arange(nz)] += 1.0
-        if self.asphalt:
-            lay = (S.e_p * S.e_3) * (A_sb @ S.P_3[:, zone])
-        else:
-            lay = (S.e_p * S.e_3 * S.d3) * A_sb[:, zone]
-        blocks = [rail, S.e_p * A_ss[:, zone], S.e_p * A_sb[:, zone], lay]
-        G = np.hstack(blocks)                                          # N x 4 nz
-        op = self.phi_op
-        for c0 in range(0, G.shape[1], chunk):
-            g = G[:, c0:c0 + chunk]
-            if op.fold is None:
-                yield None, S.Sinv_r @ op.tdot(g)
-            else:
-                Z = op.phi0.T @ g
-                yield Z, S.Sinv_r @ op.unfolded(Z)
 
     def quasi_static_envelope_reference(self, x, P, zone, resolution: float | None = None):
         """:meth:`quasi_static_envelope` by one static solve per zone quantity (4 per zone

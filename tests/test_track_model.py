@@ -246,7 +246,10 @@ def test_condensed_static_solve_equals_the_dense_lu(layer, block, monkeypatch):
     m = TrackModel(TrackParameters(layer=layer, n_sleepers=30, n_modes_rail=123, n_modes_subballast=20))
     f = np.column_stack([m.load_vector([7.0, 9.1], [45e3, 47e3]), m.self_weight_load(), m.beam_weight_load()])
     ref = m.static_state_reference(f).u
+    np.testing.assert_allclose(m.static_state_condensed(f).u, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    # the alias-class solve (the one the FMU uses), one and several right-hand sides
     np.testing.assert_allclose(m.static_state(f).u, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(m.static_state(f[:, 0]).u, ref[:, 0], rtol=0, atol=1e-12 * np.abs(ref[:, 0]).max())
 
 
 @pytest.mark.parametrize("n", [5, 300, 601])  # one leaf; two leaves; uneven halves over two levels
