@@ -2,8 +2,8 @@
 
 For N = 160, 640, 1540 sleepers (1540: 1 km at d = 0.65 m; K = K~ = 4N, asphalt layer, the
 ALn 668's four static wheel loads at the start, the zone = the middle 40 %), one BLAS thread:
-the model (mode shapes, alias fold), the static solver (the condensed inverse with the
-stiffness alone) and the static start, the self-weight fields, the quasi-static envelope
+the model (mode shapes, alias fold), the static solver (K^-1 in alias-class coordinates) and
+the static start, the self-weight fields, the quasi-static envelope
 (``TrackModel.quasi_static_envelope``) and the Newmark solver of the first step
 (``alias_step(h)``: the class blocks and their inverses), in seconds, with the growth exponent of each from the first to the last N;
 ``--reference N ...`` also times the envelope's oracle (one product per shift,
