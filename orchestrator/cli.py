@@ -10,14 +10,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
 from orchestrator.asphalt.layer_params import LOAD_FREQUENCY_HZ
-from orchestrator.asphalt.materials import preset_names
 from orchestrator.cosim.stop import EXIT_CODES, STOP
 from orchestrator.experiments.cases import PAPER_CASES
-from orchestrator.cosim.results import is_completed
 
 DEFAULT_BUILD = Path("build")
 #: the SSP parameter sets, one per case of the catalogue
@@ -111,6 +110,8 @@ def _positive_int(text: str) -> int:
 
 # ------------------------------------------------------------------ materials
 def _add_materials(subparsers) -> None:
+    from orchestrator.asphalt.materials import preset_names
+
     p = subparsers.add_parser(
         "materials",
         help="asphalt sub-ballast materials: fit 4PB data, show modulus/damping/track parameters",
@@ -230,6 +231,10 @@ def _add_study(subparsers) -> None:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
+    if (args.workers or os.cpu_count() or 1) > 1:  # the workers' fork server imports while this process does
+        from orchestrator.experiments.parallel import start_worker_server
+
+        start_worker_server()
     from orchestrator.experiments.study_report import claims_text
     from orchestrator.experiments.study_run import run_study
 
@@ -314,7 +319,12 @@ def _add_sweep(subparsers) -> None:
 
 
 def _sweep(args) -> int:
+    if args.scheduler is None and not args.dry_run:
+        from orchestrator.experiments.parallel import start_worker_server
+
+        start_worker_server()
     from orchestrator.cosim.build_all import build_all, stale_fmus
+    from orchestrator.cosim.results import is_completed
     from orchestrator.experiments.sweep import load_sweep, plan_sweep, referenced_fmus, run_sweep
 
     from orchestrator.experiments.parallel import plain_tcp_warning
@@ -454,12 +464,14 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from fmpy.fmi1 import FMICallException  # an FMU refused its parameters: its own message is in the text
-
     args = make_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FMICallException) as exc:
+    except Exception as exc:
+        from fmpy.fmi1 import FMICallException  # an FMU refused its parameters: its own message is in the text
+
+        if not isinstance(exc, (ValueError, FileNotFoundError, FMICallException)):
+            raise
         print(f"railtrack: error: {exc}", file=sys.stderr)
         return 2
 

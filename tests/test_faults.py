@@ -304,13 +304,17 @@ def _sweep(cfg: Path, out: Path, workers: int, tmp: Path) -> subprocess.Popen:
 
 
 def _worker_processes(pid: int) -> list:
-    """The Dask worker processes under ``pid`` (started by multiprocessing's spawn)."""
+    """The Dask worker processes under ``pid``: spawned (multiprocessing's spawn_main) or forked
+    from the fork server (orchestrator.experiments.parallel.start_worker_server: children of
+    the server, with its command line)."""
     import psutil
 
     out = []
     for p in psutil.Process(pid).children(recursive=True):
         try:
-            if "spawn_main" in " ".join(p.cmdline()):
+            cmd = " ".join(p.cmdline())
+            if "spawn_main" in cmd or ("multiprocessing.forkserver" in cmd
+                                       and "multiprocessing.forkserver" in " ".join(p.parent().cmdline())):
                 out.append(p)
         except psutil.Error:
             pass

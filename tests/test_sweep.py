@@ -332,6 +332,32 @@ def test_embedded_cluster_listens_on_localhost_only_without_a_dashboard(executor
     assert err.value.code == 404
 
 
+def _worker_probe() -> dict:
+    import signal as sig
+
+    return {"ppid": os.getppid(), "sigint_ignored": sig.getsignal(sig.SIGINT) == sig.SIG_IGN,
+            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"), "modules": sorted(sys.modules),
+            "fmu_paths": [p for p in sys.path if os.path.isfile(os.path.join(p, "railtrack_build.json"))]}
+
+
+def test_embedded_workers_are_forked_from_a_preloaded_server_and_ignore_ctrl_c(executor):
+    """The workers come from the fork server (not spawned by this process), start with the
+    master's task modules imported, ignore SIGINT (Ctrl-C reaches only the client) and have
+    single-threaded BLAS, as spawned workers did."""
+    from multiprocessing import forkserver
+
+    from orchestrator.experiments.parallel import WORKER_PRELOAD
+
+    probes = executor.on_every_worker(_worker_probe)
+    assert len(probes) == 2
+    server = forkserver._forkserver._forkserver_pid
+    for p in probes.values():
+        assert p["ppid"] == server != os.getpid()
+        assert p["sigint_ignored"] and p["blas_threads"] == "1" and not p["fmu_paths"]
+        assert set(WORKER_PRELOAD) <= set(p["modules"])
+        assert not any(m.startswith("railtrack_") for m in p["modules"])  # no FMU's own module
+
+
 def _write_pems(sec, folder: Path) -> dict:
     """The certificates of a Security.temporary() (PEM text) as files, as a user would have them."""
     paths = {}

@@ -45,10 +45,23 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
-__all__ = ["ALLOWED_FAILURES", "Job", "Outcome", "DaskExecutor", "TaskStream", "default_workers", "tls_security", "plain_tcp_warning"]
+__all__ = ["ALLOWED_FAILURES", "Job", "Outcome", "DaskExecutor", "TaskStream", "default_workers", "tls_security",
+           "plain_tcp_warning", "start_worker_server", "WORKER_PRELOAD"]
 
 #: the only interface the embedded cluster listens on
 LOCAL_HOST = "127.0.0.1"
+
+#: what the embedded cluster's worker processes start with: imported once, in the fork server
+#: they are forked from (:func:`start_worker_server`); the master's task modules, never an FMU's
+#: own packages (a worker imports those from the FMU it loads)
+WORKER_PRELOAD = ("distributed", "orchestrator.cosim.run", "orchestrator.experiments.study",
+                  "orchestrator.experiments.sweep.task", "lxml.etree")
+
+#: the environment Dask's nanny sets before it spawns a worker (distributed.nanny.pre-spawn-environ
+#: and PYTHONHASHSEED, its defaults; a variable already set keeps its value): the fork server
+#: starts with it, so a forked worker has it from the start (single-threaded BLAS when numpy loads)
+_PRE_SPAWN_ENV = {"MALLOC_TRIM_THRESHOLD_": "65536", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                  "OPENBLAS_NUM_THREADS": "1", "PYTHONHASHSEED": "6640"}
 
 
 def tls_security(ca_file: str, cert: str, key: str | None = None):
@@ -151,7 +164,7 @@ class DaskExecutor:
             if self.quiet:
                 warnings.simplefilter("ignore")
             if self.scheduler is None:
-                with _sigint_ignored_in_children(), _without_fmu_paths():
+                with _forked_workers(), _sigint_ignored_in_children(), _without_fmu_paths():
                     self.cluster = LocalCluster(
                         n_workers=self.workers or default_workers(), threads_per_worker=1, processes=True,
                         host=LOCAL_HOST, dashboard_address=None, security=self.security,
@@ -281,6 +294,64 @@ class TaskStream:
             fut.release()
             self._fill()
             yield outcome
+
+
+def start_worker_server() -> bool:
+    """Start, once per process and without waiting for it, the fork server the embedded cluster's
+    worker processes are forked from (multiprocessing's ``forkserver``), with
+    :data:`WORKER_PRELOAD` imported in it: a worker then starts without importing Python, Dask and
+    the master (spawned, each worker takes about 0.5 s to start; ``bench/study_timeline.py``).
+    Called early (``railtrack study``/``sweep`` before their own imports), the server imports on
+    another core while this process prepares. The server starts as a spawned worker would: with
+    SIGINT ignored (inherited by the workers, see :func:`_sigint_ignored_in_children`), without
+    the resources folders of loaded FMUs on sys.path and with the nanny's pre-spawn environment.
+    False (workers spawned) where there are no fork servers (Windows) or outside the main thread
+    (SIGINT cannot be ignored there)."""
+    import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return False
+    from multiprocessing import forkserver
+
+    if threading.current_thread() is not threading.main_thread():
+        if _server["started"]:
+            forkserver.ensure_running()
+        return _server["started"]
+    forkserver.set_forkserver_preload(list(WORKER_PRELOAD))
+    saved = {k: os.environ.get(k) for k in _PRE_SPAWN_ENV}
+    os.environ.update({k: os.environ.get(k, v) for k, v in _PRE_SPAWN_ENV.items()})
+    try:
+        with _sigint_ignored_in_children(), _without_fmu_paths():
+            forkserver.ensure_running()  # returns at once if it runs; restarts it if it died
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    _server["started"] = True
+    return True
+
+
+_server = {"started": False}
+
+
+@contextmanager
+def _forked_workers():
+    """Worker processes forked from :func:`start_worker_server`'s server while the block runs
+    (Dask reads ``distributed.worker.multiprocessing-method`` when it starts a process; a worker
+    the nanny restarts later is spawned). Dask's own preload list is skipped: it would import
+    pandas and more into this process."""
+    if not start_worker_server():
+        yield
+        return
+    import dask
+    import distributed.utils as du
+
+    if hasattr(du, "_forkserver_preload_set"):
+        du._forkserver_preload_set = True  # noqa: SLF001 - the server runs with WORKER_PRELOAD
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        yield
 
 
 @contextmanager

@@ -161,6 +161,10 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     n_workers = int(workers) if workers is not None else (os.cpu_count() or 1)
     if n_workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers!r}")
+    if n_workers > 1:
+        from orchestrator.experiments.parallel import start_worker_server
+
+        start_worker_server()  # the workers' fork server imports while the FMUs are copied
     src = Path(fmu_dir) if fmu_dir is not None else Path("build")
     runs_dir = out / "runs"
     if runs_dir.exists():
