@@ -211,7 +211,7 @@ def test_missing_cases_give_na_or_partial():
     assert claims["d"].status == "PASS" and len(claims["d"].available) == 2
 
 
-def test_execute_warms_up_on_the_idle_core_and_closes_the_cluster_in_the_background(monkeypatch):
+def test_execute_warms_up_on_the_idle_core_and_leaves_the_cluster_open_for_a_figure(monkeypatch):
     import threading
 
     import orchestrator.experiments.parallel as parallel
@@ -220,9 +220,21 @@ def test_execute_warms_up_on_the_idle_core_and_closes_the_cluster_in_the_backgro
     events = []
     closed = threading.Event()
 
+    class FakeFuture:
+        status = "finished"
+
+        def result(self, timeout=None):
+            return "tcp://127.0.0.1:1"
+
+    class FakeClient:
+        def submit(self, fn, *args, **kwargs):
+            events.append(f"worker {fn.__name__}")
+            return FakeFuture()
+
     class FakeExecutor:
         def __init__(self, workers, security=None):
             self.workers = workers
+            self.client = FakeClient()
 
         def start(self):
             events.append("start")
@@ -244,11 +256,64 @@ def test_execute_warms_up_on_the_idle_core_and_closes_the_cluster_in_the_backgro
     monkeypatch.setattr(study_run, "run_case", lambda t: {"case": t["case"], "realization": t["realization"],
                                                           "variant": "standard", "status": "completed"})
     tasks = [{"case": f"c{i}", "realization": 0, "variant": "standard"} for i in range(4)]
-    rows, reason, closing = study_run._execute(tasks, 2, False, tail=lambda: events.append("tail"))
-    closing.join(5)
-    assert closed.is_set() and reason == "" and len(rows) == 4
-    # the warm-up runs once, when fewer runs are left than workers: after the third of four
-    assert events == ["start", "run c0_r0", "run c1_r0", "run c2_r0", "tail", "run c3_r0"]
+    rows, reason, cluster = study_run._execute(tasks, 2, False, tail=lambda: events.append("tail"))
+    assert reason == "" and len(rows) == 4 and not closed.is_set()   # open: a figure may be drawn on it
+    # the warm-ups run once, when fewer runs are left than workers (after the third of four):
+    # this process first, then a worker (one idle core, one at a time)
+    assert events == ["start", "run c0_r0", "run c1_r0", "run c2_r0", "tail", "worker _warm_worker", "run c3_r0"]
+    assert cluster.submit(len, "abc") is not None
+    cluster.close().join(5)
+    assert closed.is_set() and cluster.submit(len, "abc") is None   # nothing goes to a closing cluster
+
+
+class _FakeCluster:
+    """Runs a submitted function at once (or fails it), records the calls."""
+
+    def __init__(self, events, fail=False, ready=True):
+        self.events, self.fail, self.ready = events, fail, ready
+
+    def submit(self, fn, *args):
+        if not self.ready:
+            return None
+        events, fail = self.events, self.fail
+
+        class Done:
+            def result(self, timeout=None):
+                if fail:
+                    raise RuntimeError("the worker died")
+                events.append(("worker", args[-1]))
+                return fn(*args)
+        return Done()
+
+    def close(self):
+        self.events.append("close")
+
+
+@pytest.mark.parametrize("fail, ready", [(False, True), (True, True), (False, False)])
+def test_figures_split_between_this_process_and_the_warmed_up_worker(monkeypatch, tmp_path, fail, ready):
+    """The slowest figure on the worker while this process draws the others, then the cluster
+    closes; a figure the worker could not draw (it died), or no worker ready: drawn here."""
+    from orchestrator.experiments.study_report import FIGURES
+
+    events = []
+
+    def fake_figure(res, out, name):
+        events.append(("here", name))
+        return Path(out) / name
+
+    monkeypatch.setattr(study_run, "write_figure", lambda res, out, name: Path(out) / name)
+    monkeypatch.setattr(study_run, "write_figures",
+                        lambda res, out, names: {n: fake_figure(res, out, n) for n in names})
+    paths = study_run._write_figures(None, tmp_path, _FakeCluster(events, fail, ready))
+    assert list(paths) == list(FIGURES) and all(p == tmp_path / n for n, p in paths.items())
+    if ready and not fail:
+        assert events == [("here", FIGURES[1]), ("here", FIGURES[2]), ("worker", FIGURES[0]), "close"]
+    else:
+        assert sorted(e[1] for e in events if e != "close") == sorted(FIGURES) and events[-1] == "close"
+        assert all(e[0] == "here" for e in events if e != "close")
+    events.clear()
+    assert list(study_run._write_figures(None, tmp_path, None)) == list(FIGURES)  # one process: all here
+    assert [e[1] for e in events] == list(FIGURES)
 
 
 # --------------------------------------------------------------------------- end to end (FMUs)

@@ -19,7 +19,7 @@ from orchestrator.experiments.study import (
     TEMPERATURES, ClaimResult, Comparison, run_label,
 )
 
-__all__ = ["REPORT_SECTIONS", "CLAIM_DRIVERS", "claims_text", "claims_measured", "write_figures", "write_report",
+__all__ = ["REPORT_SECTIONS", "CLAIM_DRIVERS", "claims_text", "claims_measured", "write_figures", "write_figure", "FIGURES", "write_report",
            "setting_text", "DOC_BLOCKS", "doc_blocks"]
 
 REPORT_SECTIONS = (
@@ -177,36 +177,65 @@ def _bars(ax, res, cases, metrics, factor, log=False):
     ax.grid(True, axis="y", alpha=0.3, which="both")
 
 
-def write_figures(res, out_dir: Path) -> dict[str, Path]:
-    """The three figures into out_dir; returns {file name: path}."""
+#: the study's figures, the slowest to draw first (figure 7's log axes: about half the time);
+#: file name -> (metric prefix, unit, factor, title, log axis) for the per-element figures
+FIGURES = ("figure7_accelerations.png", "figure6_deflections.png", "figure6d_subgrade_force.png")
+_ELEMENT_FIGURES = {
+    "figure6_deflections.png": ("max_deflection_", "mm", 1e3, "Max deflection per element", False),
+    "figure7_accelerations.png": ("max_acceleration_", "m/s²", 1.0, "Max |acceleration| per element", True),
+}
+
+
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def write_figures(res, out_dir: Path, names=FIGURES) -> dict[str, Path]:
+    """The figures ``names`` (default: all of :data:`FIGURES`) into out_dir; returns {file name: path}."""
+    return {name: write_figure(res, out_dir, name) for name in names}
+
+
+def write_figure(res, out_dir: Path, name: str) -> Path:
+    """One of :data:`FIGURES` into out_dir; returns its path."""
+    if name not in FIGURES:
+        raise ValueError(f"figure {name!r} is not one of {', '.join(FIGURES)}")
     out = Path(out_dir)
-    paths = {}
-    r_note = f"R = {res.settings.realizations}; error bars: std over realisations"
+    if name in _ELEMENT_FIGURES:
+        _element_figure(res, out / name, *_ELEMENT_FIGURES[name])
+    else:
+        _subgrade_figure(res, out / name)
+    return out / name
+
+
+def _r_note(res) -> str:
+    return f"R = {res.settings.realizations}; error bars: std over realisations"
+
+
+def _element_figure(res, path: Path, prefix, unit, factor, title, log) -> None:
+    plt = _pyplot()
     panels = _panels(res)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), sharey=True, squeeze=False)
+    metrics = [prefix + e for e in ELEMENTS]
+    for ax, (ptitle, cases) in zip(axes[0], panels):
+        _bars(ax, res, cases, metrics, factor, log)
+        ax.set_xticklabels(["rail", "sleeper", "ballast", "layer 3"])
+        ax.set_title(ptitle)
+    axes[0][0].set_ylabel(f"{title.lower()} [{unit}]")
+    axes[0][0].legend(fontsize="small")
+    fig.suptitle(f"{title} ({_r_note(res)})", fontsize="medium")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
-    for fname, prefix, unit, factor, title, log in (
-        ("figure6_deflections.png", "max_deflection_", "mm", 1e3, "Max deflection per element", False),
-        ("figure7_accelerations.png", "max_acceleration_", "m/s²", 1.0, "Max |acceleration| per element", True),
-    ):
-        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), sharey=True, squeeze=False)
-        metrics = [prefix + e for e in ELEMENTS]
-        for ax, (ptitle, cases) in zip(axes[0], panels):
-            _bars(ax, res, cases, metrics, factor, log)
-            ax.set_xticklabels(["rail", "sleeper", "ballast", "layer 3"])
-            ax.set_title(ptitle)
-        axes[0][0].set_ylabel(f"{title.lower()} [{unit}]")
-        axes[0][0].legend(fontsize="small")
-        fig.suptitle(f"{title} ({r_note})", fontsize="medium")
-        fig.tight_layout()
-        fig.savefig(out / fname, dpi=110)
-        plt.close(fig)
-        paths[fname] = out / fname
 
+def _subgrade_figure(res, path: Path) -> None:
+    plt = _pyplot()
+    panels = _panels(res)
     fig, ax = plt.subplots(figsize=(7.0, 4.0))
     ordered = [c for c in res.cases if c.is_reference] + [c for _, cs in panels for c in cs if not c.is_reference]
     ocl = [c for c in res.cases if c.is_reference]
@@ -228,13 +257,11 @@ def write_figures(res, out_dir: Path) -> dict[str, Path]:
     ax.set_xticks(x)
     ax.set_xticklabels([c.label for c in ordered], rotation=30, ha="right", fontsize="small")
     ax.set_ylabel("max force on top of the subgrade [kN]")
-    ax.set_title(f"Dynamic force on top of the subgrade; numbers: ratio to OCL ({r_note})", fontsize="small")
+    ax.set_title(f"Dynamic force on top of the subgrade; numbers: ratio to OCL ({_r_note(res)})", fontsize="small")
     ax.grid(True, axis="y", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / "figure6d_subgrade_force.png", dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
-    paths["figure6d_subgrade_force.png"] = out / "figure6d_subgrade_force.png"
-    return paths
 
 
 # --------------------------------------------------------------------------- report

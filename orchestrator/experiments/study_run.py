@@ -20,7 +20,7 @@ from orchestrator.experiments.study import (
     StudySettings, baseline_statistics, case_statistics, evaluate_readings, make_tasks, refined_values, run_case,
     run_label, study_cases, study_settings, write_runs_csv, write_summary_csv,
 )
-from orchestrator.experiments.study_report import claims_measured, write_figures, write_report
+from orchestrator.experiments.study_report import FIGURES, claims_measured, write_figure, write_figures, write_report
 from orchestrator.cosim.results import is_completed
 
 __all__ = ["run_study", "study_data", "snapshot_fmus"]
@@ -50,18 +50,21 @@ def _task_key(t: dict) -> str:
 
 
 def _execute(tasks: list[dict], workers: int, progress: bool, security=None,
-             tail: Callable[[], None] | None = None) -> tuple[list[dict], str, threading.Thread | None]:
+             tail: Callable[[], None] | None = None) -> tuple[list[dict], str, "_Cluster | None"]:
     """Run the tasks in this process (workers == 1) or on a dask.distributed LocalCluster of
     ``workers`` single-threaded processes (orchestrator.experiments.parallel, the sweep machinery; Dask
-    retries a task whose worker dies, then reports it). Returns (rows, stop_reason, closing):
+    retries a task whose worker dies, then reports it). Returns (rows, stop_reason, cluster):
     on Ctrl-C the pending runs are cancelled and the completed rows are returned with the
-    reason; ``closing`` is the thread that closes the cluster (None in this process), started
-    when the last run is in: the caller writes the files meanwhile and joins it. ``tail`` is
-    called once, when fewer runs are left than workers (a core is idle: the caller's warm-up)."""
+    reason; ``cluster`` (None in this process) is the :class:`_Cluster` after its last run,
+    already closing in the background after a stop, else open for the caller to draw a figure
+    on and close. ``tail`` is called once, when fewer runs are left than workers (a core is idle:
+    the caller's warm-up; a worker then warms up for a figure too)."""
     from tqdm import tqdm
 
     rows: list[dict] = []
     bar = tqdm(total=len(tasks), unit="run", desc="study", disable=not progress, mininterval=1.0)
+
+    cluster = None
 
     def done(row):
         nonlocal tail
@@ -71,6 +74,8 @@ def _execute(tasks: list[dict], workers: int, progress: bool, security=None,
         if tail is not None and 0 < len(tasks) - len(rows) < workers:
             tail, warm = None, tail
             warm()
+            if cluster is not None:  # after this process's warm-up: one idle core, one at a time
+                cluster.warm_up()
 
     def stopped(stop) -> str:
         what = "stopped by SIGTERM" if stop.signal == "SIGTERM" else "interrupted by the user (Ctrl-C)"
@@ -95,26 +100,56 @@ def _execute(tasks: list[dict], workers: int, progress: bool, security=None,
         with sigterm_as_interrupt() as stop:
             try:
                 ex.start()
+                cluster = _Cluster(ex)
                 with ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
                     for oc in stream:
                         done(oc.value if oc.ok else {**_error_row(by_key[oc.key]), "reason": oc.error})
             except KeyboardInterrupt:
                 stop.signal = stop.signal or "SIGINT"
-                return rows, stopped(stop), _closing(ex)
+                cluster = cluster or _Cluster(ex)
+                cluster.close()
+                return rows, stopped(stop), cluster
             except BaseException:
                 ex.close()
                 raise
-        return rows, "", _closing(ex)
+        return rows, "", cluster
     finally:
         bar.close()
 
 
-def _closing(ex) -> threading.Thread:
-    """Close the executor's cluster in a background thread (its workers take about a second to
-    exit) and return the thread."""
-    th = threading.Thread(target=ex.close, name="study-cluster-close")
-    th.start()
-    return th
+class _Cluster:
+    """The study's cluster after its last run: one figure can be drawn on the worker that warmed
+    up for it (:meth:`warm_up`, while the last runs finish) as the master draws the others, then
+    it closes in a background thread (:meth:`close`; its workers take a moment to exit)."""
+
+    def __init__(self, ex):
+        self.ex = ex
+        self.warm = None     # future of _warm_worker: the address of the worker that warmed up
+        self.closing: threading.Thread | None = None
+
+    def warm_up(self) -> None:
+        """Import matplotlib on a worker (the scheduler gives it to an idle one)."""
+        try:
+            self.warm = self.ex.client.submit(_warm_worker, pure=False)
+        except Exception:  # noqa: BLE001 - only a warm-up: the master draws every figure then
+            self.warm = None
+
+    def submit(self, fn: Callable, *args):
+        """``fn(*args)`` on the warmed-up worker if it is ready now (a Dask future), else None."""
+        warm = self.warm
+        if warm is None or warm.status != "finished" or self.closing is not None:
+            return None
+        try:
+            return self.ex.client.submit(fn, *args, workers=[warm.result()], allow_other_workers=True, pure=False)
+        except Exception:  # noqa: BLE001
+            return None
+
+    def close(self) -> threading.Thread:
+        """Close the cluster in a background thread (once) and return the thread."""
+        if self.closing is None:
+            self.closing = threading.Thread(target=self.ex.close, name="study-cluster-close")
+            self.closing.start()
+        return self.closing
 
 
 def _warm_figures() -> None:
@@ -123,6 +158,19 @@ def _warm_figures() -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot  # noqa: F401
+
+
+def _warm_worker() -> str:
+    """On a worker: :func:`_warm_figures`; returns the worker's address."""
+    from distributed import get_worker
+
+    _warm_figures()
+    return get_worker().address
+
+
+def _draw_figure(res: StudyResult, out_dir: str, name: str) -> str:
+    """On a worker: one figure of the study (study_report.write_figure) into out_dir."""
+    return str(write_figure(res, Path(out_dir), name))
 
 
 def _error_row(task: dict) -> dict:
@@ -171,16 +219,35 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
         shutil.rmtree(runs_dir)
     snap, guids = snapshot_fmus(src, out)
     tasks = make_tasks(case_list, st, snap, out)
-    rows, stop_reason, closing = _execute(tasks, min(n_workers, len(tasks)), progress, security, tail=_warm_figures)
+    rows, stop_reason, cluster = _execute(tasks, min(n_workers, len(tasks)), progress, security, tail=_warm_figures)
     try:
-        return _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0)
+        return _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0, cluster)
     finally:
-        if closing is not None:  # the cluster closed while the files were written
-            closing.join()
+        if cluster is not None:  # the cluster closed while the files were written
+            cluster.close().join()
 
 
-def _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0) -> StudyResult:
-    """Statistics, claims and every file of the study from its rows."""
+def _write_figures(res: StudyResult, out: Path, cluster: _Cluster | None) -> dict[str, Path]:
+    """The figures: the slowest on the cluster's warmed-up worker (if there is one) while this
+    process draws the others, then the cluster closes in the background. A figure the worker
+    could not draw is drawn here."""
+    remote = cluster.submit(_draw_figure, res, str(out.resolve()), FIGURES[0]) if cluster is not None else None
+    paths = write_figures(res, out, FIGURES[1:] if remote is not None else FIGURES)
+    if remote is not None:
+        try:
+            remote.result(timeout=120)
+            paths[FIGURES[0]] = out / FIGURES[0]
+        except Exception:  # noqa: BLE001 - e.g. the worker died: nothing is lost, it is drawn here
+            paths.update(write_figures(res, out, FIGURES[:1]))
+    if cluster is not None:
+        cluster.close()
+    return {name: paths[name] for name in FIGURES}
+
+
+def _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0,
+            cluster: _Cluster | None = None) -> StudyResult:
+    """Statistics, claims and every file of the study from its rows (the figures partly on
+    ``cluster``, see :func:`_write_figures`)."""
     if stop_reason:
         print(f"study: {stop_reason}; writing the partial results")
     done_keys = {_task_key(r) for r in rows}
@@ -196,7 +263,7 @@ def _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src,
                       readings=readings, claims_reading=reading, refined=refined_values(rows))
     res.paths["summary.csv"] = write_summary_csv(out / "summary.csv", case_list, stats, rows)
     res.paths["runs.csv"] = write_runs_csv(out / "runs.csv", rows)
-    res.paths.update(write_figures(res, out))
+    res.paths.update(_write_figures(res, out, cluster))
     res.wall_time = time.perf_counter() - t0
     res.paths["report.md"] = write_report(res, out / "report.md")
     res.paths["study.json"] = _write_json(res, out / "study.json")
