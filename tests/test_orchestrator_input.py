@@ -152,3 +152,44 @@ def test_an_fmu_side_error_reaches_the_exception_text(fmu_dir):
     assert text.startswith("track: fmi2ExitInitializationMode failed with status 3 (error): ")
     assert "n_sleepers = 1000000" in text and "of memory" in text
     assert info.value.status == 3 and info.value.messages
+
+
+def test_model_descriptions_are_read_once_per_file_version(fmu_dir, tmp_path):
+    """read_description caches per path, size, mtime and inode: a rewritten or replaced FMU is
+    read again (here a corrupt file, then another FMU, under the same name)."""
+    import os
+    import shutil
+
+    from orchestrator.cosim.fmu_io import read_description
+
+    path = tmp_path / "x.fmu"
+    shutil.copy2(fmu_dir / "vehicle_sprung.fmu", path)
+    md = read_description(path)
+    assert read_description(path) is md and read_description(str(path)) is md
+    path.write_bytes(b"not a zip at all")
+    with pytest.raises(FmuLoadError, match="not an FMU"):
+        read_description(path)
+    tmp = tmp_path / "y.fmu"
+    shutil.copy2(fmu_dir / "vehicle_aln668.fmu", tmp)
+    os.replace(tmp, path)
+    other = read_description(path)
+    assert other is not md and other.modelName != md.modelName
+
+
+def test_synthetic_profiles_are_made_once_per_setting_and_length():
+    """make_profile reuses a profile for the same irregularity settings and track length (a
+    study worker crosses every case over the same realisations); any other setting or length
+    makes a new one; the shared profile's grid cannot be written."""
+    import numpy as np
+
+    from orchestrator.cosim.run import make_profile
+
+    sc = Scenario(irregularity=IrregularityConfig(realization=3))
+    prof = make_profile(sc, 104.0)
+    assert make_profile(sc, 104.0) is prof
+    other = make_profile(Scenario(irregularity=IrregularityConfig(realization=4)), 104.0)
+    longer = make_profile(sc, 110.0)
+    x = np.linspace(0.0, 100.0, 7)
+    assert not np.allclose(other(x), prof(x)) and longer is not prof and longer.x_max == 110.0
+    with pytest.raises(ValueError):
+        prof._grid_z[0] = 1.0

@@ -182,13 +182,33 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+#: modelDescriptions read, by (resolved path, size, mtime, inode): a run reads each FMU's several
+#: times (parameter checks, geometry, loading), a study worker the same FMUs for every run
+_DESCRIPTIONS: dict = {}
+_DESCRIPTIONS_MAX = 32
+
+
 def read_description(path: Path):
-    """modelDescription of ``path``, with clear errors for unusable files."""
+    """modelDescription of ``path``, with clear errors for unusable files. Cached per file
+    (path, size, modification time and inode: a rebuilt or replaced FMU is read again); the
+    object is shared, read it only."""
     path = Path(path)
     if path.is_dir():
         raise FmuLoadError(f"FMU file {path} is a directory, not an .fmu file")
     if not path.is_file():
         raise FmuLoadError(f"FMU file {path} does not exist")
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino)
+    md = _DESCRIPTIONS.get(key)
+    if md is None:
+        md = _read_description(path)
+        if len(_DESCRIPTIONS) >= _DESCRIPTIONS_MAX:
+            _DESCRIPTIONS.clear()
+        _DESCRIPTIONS[key] = md
+    return md
+
+
+def _read_description(path: Path):
     if not zipfile.is_zipfile(path):
         raise FmuLoadError(f"{path} is not an FMU (not a zip archive; corrupt or wrong file)")
     try:

@@ -15,13 +15,18 @@ from orchestrator.cosim.coupled import TRACK_LAYERS as LAYERS  # noqa: E402
 
 
 def versions() -> dict:
-    out = {}
-    for pkg in ("railtrack-cosim", "numpy", "scipy", "fmpy", "pythonfmu", "matplotlib"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
+    """Installed versions of this package and its core dependencies (None: not installed);
+    looked up once per process."""
+    if not _VERSIONS:
+        for pkg in ("railtrack-cosim", "numpy", "scipy", "fmpy", "pythonfmu", "matplotlib"):
+            try:
+                _VERSIONS[pkg] = metadata.version(pkg)
+            except metadata.PackageNotFoundError:
+                _VERSIONS[pkg] = None
+    return dict(_VERSIONS)
+
+
+_VERSIONS: dict = {}
 
 
 def _wheel_fields(series, prefix):

@@ -112,8 +112,20 @@ def make_profile(sc: Scenario, length: float) -> Profile:
             raise ValueError(f"irregularity.csv {ir.csv} covers x = [{prof.x_min:g}, {prof.x_max:g}] m; "
                              f"the track needs [0, {length:g}] m")
         return prof
-    return SyntheticProfile.fra(ir.track_class, 0.0, length, seed=ir.seed, realization=ir.realization,
-                                lambda_min=ir.lambda_min, lambda_max=ir.lambda_max, n_harmonics=ir.n_harmonics)
+    key = (ir.track_class, ir.seed, ir.realization, ir.lambda_min, ir.lambda_max, ir.n_harmonics, float(length))
+    prof = _PROFILES.get(key)
+    if prof is None:
+        prof = SyntheticProfile.fra(ir.track_class, 0.0, length, seed=ir.seed, realization=ir.realization,
+                                    lambda_min=ir.lambda_min, lambda_max=ir.lambda_max, n_harmonics=ir.n_harmonics)
+        if len(_PROFILES) >= 16:
+            _PROFILES.clear()
+        _PROFILES[key] = prof
+    return prof
+
+
+#: synthetic profiles made in this process, by their settings and the track length: a study
+#: worker crosses every case over the same realisations (a profile is never modified)
+_PROFILES: dict = {}
 
 
 def _with_internal_step(sc: Scenario, params: dict, h: float, fmu=None) -> dict:
