@@ -415,20 +415,28 @@ class SyntheticProfile(Profile):
         return (z, dz) if derivative else z
 
     def _grid_sum(self, lo: float, dx: float, n_points: int):
-        """The harmonic sum and its derivative on the grid x_i = lo + i dx, i < n_points, by
-        chunks: exp(i (Omega (x_c + m dx) + phi)) = exp(i (Omega x_c + phi)) exp(i Omega m dx)
-        with the second factor computed once (no sin/cos per grid point; same values as
+        """The harmonic sum and its derivative on the grid x_i = lo + i dx, i < n_points. With
+        i = j r + m (m < r, r ≈ √n_points), exp(i (Omega x_i + phi)) = exp(i Omega m dx)
+        exp(i (Omega (lo + j r dx) + phi)): an r x H and an H x q table of exponentials and
+        four real matrix products give every point (no sin/cos per grid point; O(√n H)
+        exponentials instead of O(n H) complex products; the same values as
         :meth:`_harmonic_sum` to round-off)."""
-        rows = max(1, min(n_points, _CHUNK_ELEMENTS // (2 * self._omega.size)))
-        base = np.exp(1j * np.multiply.outer(dx * np.arange(rows), self._omega))   # rows x H
-        a_omega = self._amp * self._omega
-        z, dz = np.empty(n_points), np.empty(n_points)
-        for start in range(0, n_points, rows):
-            n = min(rows, n_points - start)
-            e = base[:n] * np.exp(1j * (self._omega * (lo + start * dx) + self._phase))
-            z[start:start + n] = e.imag @ self._amp
-            dz[start:start + n] = e.real @ a_omega
-        return z, dz
+        h = self._omega.size
+        width = max(1, _CHUNK_ELEMENTS // (2 * h))  # table rows or columns held at once
+        r = max(1, min(int(math.ceil(math.sqrt(n_points))), width))
+        q = -(-n_points // r)
+        b = np.exp(1j * np.multiply.outer(dx * np.arange(r), self._omega))   # r x H
+        b_re, b_im = np.ascontiguousarray(b.real), np.ascontiguousarray(b.imag)
+        amp = self._amp[:, None]
+        a_omega = (self._amp * self._omega)[:, None]
+        z, dz = np.empty((q, r)), np.empty((q, r))
+        for j0 in range(0, q, width):
+            j = np.arange(j0, min(q, j0 + width))
+            c = np.exp(1j * (np.multiply.outer(self._omega, lo + (r * dx) * j) + self._phase[:, None]))  # H x nj
+            c_re, c_im = c.real, c.imag
+            z[j] = (b_im @ (c_re * amp) + b_re @ (c_im * amp)).T        # Im(b c) . a
+            dz[j] = (b_re @ (c_re * a_omega) - b_im @ (c_im * a_omega)).T  # Re(b c) . a Omega
+        return z.ravel()[:n_points], dz.ravel()[:n_points]
 
     def evaluate_direct(self, x) -> np.ndarray:
         """Direct (chunked) harmonic sum at x [m], no interpolation and no range check."""

@@ -340,15 +340,16 @@ def _worker_probe() -> dict:
             "fmu_paths": [p for p in sys.path if os.path.isfile(os.path.join(p, "railtrack_build.json"))]}
 
 
-def test_embedded_workers_are_forked_from_a_preloaded_server_and_ignore_ctrl_c(executor):
-    """The workers come from the fork server (not spawned by this process), start with the
-    master's task modules imported, ignore SIGINT (Ctrl-C reaches only the client) and have
-    single-threaded BLAS, as spawned workers did."""
+def test_embedded_workers_are_forked_from_a_preloaded_server_and_ignore_ctrl_c():
+    """Fresh workers come from the fork server (not spawned by this process), start with the
+    master's task modules imported and no FMU's own module, ignore SIGINT (Ctrl-C reaches only
+    the client) and have single-threaded BLAS, as spawned workers did."""
     from multiprocessing import forkserver
 
-    from orchestrator.experiments.parallel import WORKER_PRELOAD
+    from orchestrator.experiments.parallel import WORKER_PRELOAD, DaskExecutor
 
-    probes = executor.on_every_worker(_worker_probe)
+    with DaskExecutor(workers=2) as fresh:
+        probes = fresh.on_every_worker(_worker_probe)
     assert len(probes) == 2
     server = forkserver._forkserver._forkserver_pid
     for p in probes.values():

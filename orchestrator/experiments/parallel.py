@@ -52,10 +52,13 @@ __all__ = ["ALLOWED_FAILURES", "Job", "Outcome", "DaskExecutor", "TaskStream", "
 LOCAL_HOST = "127.0.0.1"
 
 #: what the embedded cluster's worker processes start with: imported once, in the fork server
-#: they are forked from (:func:`start_worker_server`); the master's task modules, never an FMU's
-#: own packages (a worker imports those from the FMU it loads)
+#: they are forked from (:func:`start_worker_server`). The master's task modules and what a
+#: worker imports anyway before its first FMU is instantiated, from the same places (numpy's
+#: subpackages, pythonfmu and fmu_common.build, which the master's FMU loading imports first);
+#: never an FMU's own modules (a worker imports those from the FMU it loads)
 WORKER_PRELOAD = ("distributed", "orchestrator.cosim.run", "orchestrator.experiments.study",
-                  "orchestrator.experiments.sweep.task", "lxml.etree")
+                  "orchestrator.experiments.sweep.task", "lxml.etree", "numpy.random", "numpy.fft", "numpy.ma",
+                  "pythonfmu", "fmu_common.build")
 
 #: the environment Dask's nanny sets before it spawns a worker (distributed.nanny.pre-spawn-environ
 #: and PYTHONHASHSEED, its defaults; a variable already set keeps its value): the fork server
