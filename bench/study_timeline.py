@@ -1,7 +1,8 @@
 """Timeline of `railtrack study` in one process: where the wall time goes outside the runs.
 
 Runs ``run_study`` (``--quick`` by default, ``--full`` for the full study) with its phases
-timed from the start of this script: the imports, the FMU snapshot, the task list, the Dask
+timed from the start of this script: the request of the workers' fork server (as `railtrack
+study` does before its imports), the imports, the FMU snapshot, the task list, the Dask
 cluster's start and close, every run on its worker (start, end, worker process), the CSV
 files, the figures, the report and study.json. The cluster's close runs in the background
 while the files are written, so phases may overlap. Measures the source tree on PYTHONPATH
@@ -21,6 +22,10 @@ T0 = time.time()
 PHASES: list[tuple[str, float, float]] = []
 
 import orchestrator.experiments.parallel as parallel  # noqa: E402
+
+if __name__ == "__main__":  # as `railtrack study` does, before its imports
+    parallel.start_worker_server()
+    PHASES.append(("fork server started", 0.0, time.time() - T0))
 import orchestrator.experiments.study_run as study_run  # noqa: E402
 
 PHASES.append(("imports", 0.0, time.time() - T0))

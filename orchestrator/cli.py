@@ -463,7 +463,23 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _starts_a_local_cluster(argv: list[str]) -> bool:
+    """True when ``argv`` looks like a `study`/`sweep` on the embedded cluster: its workers' fork
+    server is then started before the parser's imports (a guess; the handlers decide and start it
+    anyway; a server started for nothing only imports in the background)."""
+    if not argv or argv[0] not in ("study", "sweep"):
+        return False
+    flags = set(argv[1:])
+    if flags & {"-h", "--help", "--dry-run"} or any(a.startswith("--scheduler") for a in argv[1:]):
+        return False
+    return "--workers=1" not in flags and not any(a == "--workers" and b == "1" for a, b in zip(argv, argv[1:]))
+
+
 def main(argv: list[str] | None = None) -> int:
+    if _starts_a_local_cluster(sys.argv[1:] if argv is None else list(argv)):
+        from orchestrator.experiments.parallel import start_worker_server
+
+        start_worker_server()
     args = make_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -389,6 +389,16 @@ def test_cli_arguments_and_defaults():
     assert (a.quick, a.realizations, a.workers, a.out) == (True, 3, 1, "x")
 
 
+def test_cli_starts_the_workers_fork_server_first_only_for_a_local_cluster():
+    from orchestrator.cli import _starts_a_local_cluster as local
+
+    assert local(["study", "--quick"]) and local(["sweep", "s.toml", "--workers", "2"]) and local(["study"])
+    for argv in (["run"], [], ["study", "--workers", "1"], ["study", "--workers=1"], ["study", "-h"],
+                 ["sweep", "s.toml", "--scheduler", "tls://h:8786"], ["sweep", "s.toml", "--scheduler=tcp://h:1"],
+                 ["sweep", "s.toml", "--dry-run"], ["materials", "show"]):
+        assert not local(argv), argv
+
+
 def test_cli_exits_0_when_claims_fail_and_prints_the_report_path(monkeypatch, capsys, tmp_path):
     calls = {}
     claims = evaluate_claims(_paper_like(force={"ocl": 1.0}))  # (b) fails
