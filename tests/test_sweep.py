@@ -436,3 +436,23 @@ def test_workers_are_spawned_without_the_resources_folders_of_loaded_fmus(tmp_pa
         assert str(res) in sys.path
     finally:
         sys.path.remove(str(res))
+
+
+def test_stream_submits_the_next_task_before_it_fetches_a_finished_ones_result(executor, monkeypatch):
+    """The free worker gets its next task without waiting for the finished task's result to
+    reach the client; the window (the cluster's 2 threads) is never exceeded."""
+    import orchestrator.experiments.parallel as parallel
+    from orchestrator.experiments.parallel import Job
+
+    in_flight = []
+    fetch = parallel._outcome
+
+    def spy(fut, key):
+        in_flight.append(stream.in_flight)
+        return fetch(fut, key)
+
+    monkeypatch.setattr(parallel, "_outcome", spy)
+    with executor.stream(abs, [Job(str(i), (-i,)) for i in range(5)]) as stream:
+        values = sorted(o.value for o in stream)
+    assert values == [0, 1, 2, 3, 4]
+    assert in_flight == [2, 2, 2, 1, 0]
