@@ -234,7 +234,8 @@ class TaskStream:
     so does a task that killed ``allowed_failures + 1`` workers (``worker_deaths``).
     :meth:`cancel` (also called on leaving a ``with`` block) stops submitting and cancels the
     tasks in flight. When a task finishes, the next one is submitted before its result is
-    fetched (the free worker does not wait for the transfer: ≈ 10 ms less per task).
+    fetched (the free worker does not wait for the transfer; ``bench/bench_sweep.py``, the time
+    per empty task).
     """
 
     def __init__(self, client, fn: Callable, jobs: Iterable[Job], window: int | None = None):
