@@ -469,10 +469,12 @@ def _starts_a_local_cluster(argv: list[str]) -> bool:
     anyway; a server started for nothing only imports in the background)."""
     if not argv or argv[0] not in ("study", "sweep"):
         return False
-    flags = set(argv[1:])
-    if flags & {"-h", "--help", "--dry-run"} or any(a.startswith("--scheduler") for a in argv[1:]):
+    if set(argv[1:]) & {"-h", "--help", "--dry-run"} or any(a.startswith("--scheduler") for a in argv[1:]):
         return False
-    return "--workers=1" not in flags and not any(a == "--workers" and b == "1" for a, b in zip(argv, argv[1:]))
+    workers = [b for a, b in zip(argv, argv[1:]) if a == "--workers"]
+    workers += [a.split("=", 1)[1] for a in argv[1:] if a.startswith("--workers=")]
+    n = int(workers[-1]) if workers and workers[-1].isdigit() else (os.cpu_count() or 1)
+    return n > 1
 
 
 def main(argv: list[str] | None = None) -> int:

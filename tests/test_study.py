@@ -389,14 +389,19 @@ def test_cli_arguments_and_defaults():
     assert (a.quick, a.realizations, a.workers, a.out) == (True, 3, 1, "x")
 
 
-def test_cli_starts_the_workers_fork_server_first_only_for_a_local_cluster():
+def test_cli_starts_the_workers_fork_server_first_only_for_a_local_cluster(monkeypatch):
+    import os
+
     from orchestrator.cli import _starts_a_local_cluster as local
 
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
     assert local(["study", "--quick"]) and local(["sweep", "s.toml", "--workers", "2"]) and local(["study"])
     for argv in (["run"], [], ["study", "--workers", "1"], ["study", "--workers=1"], ["study", "-h"],
                  ["sweep", "s.toml", "--scheduler", "tls://h:8786"], ["sweep", "s.toml", "--scheduler=tcp://h:1"],
                  ["sweep", "s.toml", "--dry-run"], ["materials", "show"]):
         assert not local(argv), argv
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)   # one core: the study runs in this process
+    assert not local(["study", "--quick"]) and local(["study", "--workers", "2"])
 
 
 def test_cli_exits_0_when_claims_fail_and_prints_the_report_path(monkeypatch, capsys, tmp_path):
