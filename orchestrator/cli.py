@@ -10,14 +10,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
 from orchestrator.asphalt.layer_params import LOAD_FREQUENCY_HZ
-from orchestrator.asphalt.materials import preset_names
 from orchestrator.cosim.stop import EXIT_CODES, STOP
 from orchestrator.experiments.cases import PAPER_CASES
-from orchestrator.cosim.results import is_completed
 
 DEFAULT_BUILD = Path("build")
 #: the SSP parameter sets, one per case of the catalogue
@@ -111,6 +110,8 @@ def _positive_int(text: str) -> int:
 
 # ------------------------------------------------------------------ materials
 def _add_materials(subparsers) -> None:
+    from orchestrator.asphalt.materials import preset_names
+
     p = subparsers.add_parser(
         "materials",
         help="asphalt sub-ballast materials: fit 4PB data, show modulus/damping/track parameters",
@@ -230,6 +231,10 @@ def _add_study(subparsers) -> None:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
+    if (args.workers or os.cpu_count() or 1) > 1:  # the workers' fork server imports while this process does
+        from orchestrator.experiments.parallel import start_worker_server
+
+        start_worker_server()
     from orchestrator.experiments.study_report import claims_text
     from orchestrator.experiments.study_run import run_study
 
@@ -314,7 +319,12 @@ def _add_sweep(subparsers) -> None:
 
 
 def _sweep(args) -> int:
+    if args.scheduler is None and not args.dry_run:
+        from orchestrator.experiments.parallel import start_worker_server
+
+        start_worker_server()
     from orchestrator.cosim.build_all import build_all, stale_fmus
+    from orchestrator.cosim.results import is_completed
     from orchestrator.experiments.sweep import load_sweep, plan_sweep, referenced_fmus, run_sweep
 
     from orchestrator.experiments.parallel import plain_tcp_warning
@@ -453,13 +463,33 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    from fmpy.fmi1 import FMICallException  # an FMU refused its parameters: its own message is in the text
+def _starts_a_local_cluster(argv: list[str]) -> bool:
+    """True when ``argv`` looks like a `study`/`sweep` on the embedded cluster: its workers' fork
+    server is then started before the parser's imports (a guess; the handlers decide and start it
+    anyway; a server started for nothing only imports in the background)."""
+    if not argv or argv[0] not in ("study", "sweep"):
+        return False
+    if set(argv[1:]) & {"-h", "--help", "--dry-run"} or any(a.startswith("--scheduler") for a in argv[1:]):
+        return False
+    workers = [b for a, b in zip(argv, argv[1:]) if a == "--workers"]
+    workers += [a.split("=", 1)[1] for a in argv[1:] if a.startswith("--workers=")]
+    n = int(workers[-1]) if workers and workers[-1].isdigit() else (os.cpu_count() or 1)
+    return n > 1
 
+
+def main(argv: list[str] | None = None) -> int:
+    if _starts_a_local_cluster(sys.argv[1:] if argv is None else list(argv)):
+        from orchestrator.experiments.parallel import start_worker_server
+
+        start_worker_server()
     args = make_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FMICallException) as exc:
+    except Exception as exc:
+        from fmpy.fmi1 import FMICallException  # an FMU refused its parameters: its own message is in the text
+
+        if not isinstance(exc, (ValueError, FileNotFoundError, FMICallException)):
+            raise
         print(f"railtrack: error: {exc}", file=sys.stderr)
         return 2
 

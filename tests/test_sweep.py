@@ -332,6 +332,33 @@ def test_embedded_cluster_listens_on_localhost_only_without_a_dashboard(executor
     assert err.value.code == 404
 
 
+def _worker_probe() -> dict:
+    import signal as sig
+
+    return {"ppid": os.getppid(), "sigint_ignored": sig.getsignal(sig.SIGINT) == sig.SIG_IGN,
+            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"), "modules": sorted(sys.modules),
+            "fmu_paths": [p for p in sys.path if os.path.isfile(os.path.join(p, "railtrack_build.json"))]}
+
+
+def test_embedded_workers_are_forked_from_a_preloaded_server_and_ignore_ctrl_c():
+    """Fresh workers come from the fork server (not spawned by this process), start with the
+    master's task modules imported and no FMU's own module, ignore SIGINT (Ctrl-C reaches only
+    the client) and have single-threaded BLAS, as spawned workers did."""
+    from multiprocessing import forkserver
+
+    from orchestrator.experiments.parallel import WORKER_PRELOAD, DaskExecutor
+
+    with DaskExecutor(workers=2) as fresh:
+        probes = fresh.on_every_worker(_worker_probe)
+    assert len(probes) == 2
+    server = forkserver._forkserver._forkserver_pid
+    for p in probes.values():
+        assert p["ppid"] == server != os.getpid()
+        assert p["sigint_ignored"] and p["blas_threads"] == "1" and not p["fmu_paths"]
+        assert set(WORKER_PRELOAD) <= set(p["modules"])
+        assert not any(m.startswith("railtrack_") for m in p["modules"])  # no FMU's own module
+
+
 def _write_pems(sec, folder: Path) -> dict:
     """The certificates of a Security.temporary() (PEM text) as files, as a user would have them."""
     paths = {}
@@ -409,3 +436,23 @@ def test_workers_are_spawned_without_the_resources_folders_of_loaded_fmus(tmp_pa
         assert str(res) in sys.path
     finally:
         sys.path.remove(str(res))
+
+
+def test_stream_submits_the_next_task_before_it_fetches_a_finished_ones_result(executor, monkeypatch):
+    """The free worker gets its next task without waiting for the finished task's result to
+    reach the client; the window (the cluster's 2 threads) is never exceeded."""
+    import orchestrator.experiments.parallel as parallel
+    from orchestrator.experiments.parallel import Job
+
+    in_flight = []
+    fetch = parallel._outcome
+
+    def spy(fut, key):
+        in_flight.append(stream.in_flight)
+        return fetch(fut, key)
+
+    monkeypatch.setattr(parallel, "_outcome", spy)
+    with executor.stream(abs, [Job(str(i), (-i,)) for i in range(5)]) as stream:
+        values = sorted(o.value for o in stream)
+    assert values == [0, 1, 2, 3, 4]
+    assert in_flight == [2, 2, 2, 1, 0]
