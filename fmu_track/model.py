@@ -35,6 +35,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from fmu_common.memory import available_memory, format_bytes
+from fmu_track.alias_classes import alias_classes
 from fmu_track.constants import LAYER_KEYS, SLEEPER_SPACING
 
 LAYER_ASPHALT = 1
@@ -198,16 +199,13 @@ class SleeperModes:
         self.fold = None
         if K <= N:
             return
-        k = np.arange(1, K + 1)
-        m = k % (4 * N)
-        sign = np.where(m > 2 * N, -1.0, 1.0)
-        m = np.where(m > 2 * N, m - 2 * N, m)
-        rep = np.where(m <= N, m, 2 * N - m)             # 0: a zero column
+        cls, sign = alias_classes(K, N)
+        rep = cls + 1                                    # 0: a zero column
         phi0 = np.ascontiguousarray(phi[:, :N])
         cols = np.flatnonzero(rep > 0)
         # the sampled sines themselves carry the rounding of their arguments (up to K pi)
         tol = 64 * np.finfo(float).eps * K * math.pi * float(np.abs(phi).max())
-        zero = np.setdiff1d(np.arange(K), cols)
+        zero = np.flatnonzero(rep == 0)                   # the columns outside every class
         dev = np.abs(phi[:, zero]).max() if zero.size else 0.0
         for c0 in range(0, cols.size, 1024):                # by column blocks: no N x K temporaries
             cc = cols[c0:c0 + 1024]
