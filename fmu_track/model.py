@@ -35,7 +35,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from fmu_common.memory import available_memory, format_bytes
-from fmu_track.alias_classes import alias_classes
+from fmu_track.alias_classes import AliasBasis, AliasStep, alias_classes
 from fmu_track.constants import LAYER_KEYS, SLEEPER_SPACING
 
 LAYER_ASPHALT = 1
@@ -572,8 +572,6 @@ class TrackModel:
     def alias_basis(self):
         """The alias-class coordinates of this track (fmu_track.alias_classes.AliasBasis)."""
         if self._alias_basis is None:
-            from fmu_track.alias_classes import AliasBasis
-
             self._alias_basis = AliasBasis(self)
         return self._alias_basis
 
@@ -581,8 +579,6 @@ class TrackModel:
         """The Newmark step over h [s] in alias-class coordinates (AliasStep, cached per h)."""
         st = self._alias_cache.get(h)
         if st is None:
-            from fmu_track.alias_classes import AliasStep
-
             if len(self._alias_cache) > 4:
                 self._alias_cache.clear()
             st = self._alias_cache[h] = AliasStep(self.alias_basis(), h)
