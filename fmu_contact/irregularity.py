@@ -680,6 +680,9 @@ class RampedProfile(Profile):
         return self._weight(s), 0.5 * np.pi / self.length * np.sin(np.pi * s)
 
     def __call__(self, x) -> np.ndarray:
+        x = np.asarray(x, float)
+        if x.size and x.min() >= self.x_start + self.length:   # past the ramp: the weight is 1 exactly
+            return self.base(x)
         return self._weight(self._s(x)) * self.base(x)
 
     def slope(self, x) -> np.ndarray:
