@@ -588,6 +588,15 @@ class TrackModel:
         """The state s in alias-class coordinates (R, 3b) (its ``hat`` when it has one)."""
         return s.hat if s.hat is not None else self.alias_basis().to_hat(s.u, s.v, s.a)
 
+    def rail_modal(self, s: TrackState) -> tuple[np.ndarray, np.ndarray]:
+        """The rail modal displacements and velocities (K,) of s (read from its class
+        coordinates when it has them: no physical vectors made)."""
+        if s.hat is not None:
+            flat = s.hat.reshape(-1)
+            idx = self.alias_basis().rail_flat3
+            return flat[idx[0]], flat[idx[1]]
+        return s.u[self.sl_r], s.v[self.sl_r]
+
     def state_of_hat(self, Z: np.ndarray) -> TrackState:
         """The TrackState of a state Z (R, 3b) in alias-class coordinates (u, v, a computed
         when first read)."""

@@ -145,8 +145,8 @@ class PendingStep:
         YY, made once per output positions (``key``); otherwise from the end state."""
         if self._affine is None:
             s1, _ = self.state_at(P1)
-            r = self.m.sl_r
-            return YY @ s1.u[r], YY[:n] @ s1.v[r], self.compliance(YY[:n])
+            u_r, v_r = self.m.rail_modal(s1)
+            return YY @ u_r, YY[:n] @ v_r, self.compliance(YY[:n])
         proj = getattr(self, "_proj", None)
         if proj is None or key is None or proj[0] != key:
             u1, v1, AG = self._affine[:3]
@@ -173,6 +173,6 @@ class PendingStep:
                     e = np.zeros(nl)
                     e[j] = 1.0
                     s, _, _, _ = self._run(e, s=zero, P0=np.zeros(nl), zone=False)
-                    gain[:, j] = s.u[m.sl_r]
+                    gain[:, j] = m.rail_modal(s)[0]
             self._gain_r = gain
         return Y_out @ self._gain_r

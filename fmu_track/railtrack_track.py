@@ -114,13 +114,13 @@ class RailtrackTrack(SafeSlave):
         Y = self._Y
         vals = self.values
         if self._pending is None:
-            u_r = self.state.u[m.sl_r]
-            zr, vr = Y @ u_r, Y @ self.state.v[m.sl_r]
+            u_r, v_r = m.rail_modal(self.state)
+            zr, vr = Y @ u_r, Y @ v_r
         else:  # the outputs follow the end force now set (force feedthrough)
             P1 = self._forces_now()
             zr, vr, C = self._pending.rail_outputs(Y, n, P1, key=key)
             vals.update(zip(self._C_names, C.ravel().tolist()))
-            u_r = self._pending.state_at(P1)[0].u[m.sl_r] if with_slope else None
+            u_r = m.rail_modal(self._pending.state_at(P1)[0])[0] if with_slope else None
         vals.update(zip(self._out_names, zr.tolist() + vr.tolist()))
         if with_slope:
             if self._Y_slope is None:
