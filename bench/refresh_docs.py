@@ -63,13 +63,16 @@ def main(argv: list[str] | None = None) -> int:
         stale = [str(f.relative_to(ROOT)) for f, t in render(digest).items() if f.read_text(encoding="utf-8") != t]
         print("stale generated blocks in: " + ", ".join(stale) if stale else "generated blocks are current")
         return 1 if stale else 0
-    if a.run:
-        from orchestrator.experiments.study_run import run_study
+    if a.run:  # the commands themselves, each in its own process (their wall times are quoted)
+        import subprocess
 
         work = Path(a.work)
         a.quick, a.full = work / "quick", work / "full"
         for out, quick in ((a.quick, True), (a.full, False)):
-            run_study(out, quick=quick, workers=a.workers, fmu_dir=Path(a.fmu_dir), progress=True)
+            shutil.rmtree(out, ignore_errors=True)
+            cmd = [sys.executable, "-m", "orchestrator.cli", "study", "--out", str(out), "--fmu-dir", a.fmu_dir]
+            cmd += (["--quick"] if quick else []) + (["--workers", str(a.workers)] if a.workers else [])
+            subprocess.run(cmd, check=True, cwd=ROOT)
     if a.quick is None and a.full is None:
         p.error("give --run, or --quick DIR and/or --full DIR")
     digest = {"quick": doc_digest(_load(a.quick)), "full": doc_digest(_load(a.full))}
