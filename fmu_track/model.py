@@ -125,8 +125,8 @@ class TrackParameters:
         if have is not None and need > 0.8 * have:
             raise ValueError(
                 f"n_sleepers = {self.n_sleepers}, n_modes_rail = {self.n_modes_rail}, n_modes_subballast = "
-                f"{self.n_modes_subballast} need about {format_bytes(need)} of memory (dense matrices of order "
-                f"{self.n_unknowns}); this machine has {format_bytes(have)} available: use fewer sleepers or modes")
+                f"{self.n_modes_subballast} need about {format_bytes(need)} of memory (mode shapes at the sleepers, "
+                f"N x N bases); this machine has {format_bytes(have)} available: use fewer sleepers or modes")
 
     @property
     def n_unknowns(self) -> int:
@@ -135,10 +135,14 @@ class TrackParameters:
         return int(self.n_modes_rail + 2 * self.n_sleepers + n3)
 
     def memory_estimate(self) -> int:
-        """Bytes the model needs at its peak [B]: a few dense matrices of order
-        :attr:`n_unknowns` (the static LU and the step factorisation) and the N x K mode shapes."""
-        n, N = self.n_unknowns, int(self.n_sleepers)
-        return 8 * (3 * n * n + 2 * N * (int(self.n_modes_rail) + int(self.n_modes_subballast)))
+        """Bytes the model needs at its peak [B]: the mode shapes at the sleepers (N x K and
+        N x K~) and as much again for the temporaries of the alias-fold check and the
+        quasi-static envelope's shifts near the ends, a few N x N matrices (the sine basis Q,
+        the fold's representatives) and the envelope's FFT chunks (64 quantities x M = 40 N);
+        the class blocks are small (O(N b^2)). 512 MB against 440 MB measured (peak RSS) for
+        the 1 km track, N = 1540, K = K~ = 6160."""
+        N, K, K3 = int(self.n_sleepers), int(self.n_modes_rail), int(self.n_modes_subballast)
+        return 8 * (2 * N * (K + K3) + 6 * N * N + 64 * 40 * N * 3)
 
     def with_(self, **changes) -> "TrackParameters":
         return replace(self, **changes)
