@@ -139,8 +139,7 @@ class TrackParameters:
         N x K~) and as much again for the temporaries of the alias-fold check and the
         quasi-static envelope's shifts near the ends, a few N x N matrices (the sine basis Q,
         the fold's representatives) and the envelope's FFT chunks (64 quantities x M = 40 N);
-        the class blocks are small (O(N b^2)). 512 MB against 440 MB measured (peak RSS) for
-        the 1 km track, N = 1540, K = K~ = 6160."""
+        the class blocks are small (O(N b^2)). An upper bound of the start's peak memory."""
         N, K, K3 = int(self.n_sleepers), int(self.n_modes_rail), int(self.n_modes_subballast)
         return 8 * (2 * N * (K + K3) + 6 * N * N + 64 * 40 * N * 3)
 
