@@ -142,9 +142,10 @@ class AliasBasis:
         self._coef_3_col = np.ascontiguousarray(self.beam.coef[:N, :, None]) if m.asphalt else None
 
     # ------------------------------------------------------------------ matrices
-    def blocks(self, cm: float, al: float, be: float) -> tuple[np.ndarray, float]:
-        """(B, w): c_m M + alpha C + beta K = B + w U U' with B (R, b, b) block diagonal (unit
-        diagonal at the unused slots) and w [N/m or N s/m per unit of U U']."""
+    def blocks(self, cm: float, al: float, be: float, unused: float = 1.0) -> tuple[np.ndarray, float]:
+        """(B, w): c_m M + alpha C + beta K = B + w U U' with B (R, b, b) block diagonal
+        (``unused`` on the diagonal at the unused slots: 1 for a matrix to invert, 0 for the
+        products) and w [N/m or N s/m per unit of U U']."""
         m, p, N, b = self.m, self.m.p, self.N, self.b
         e = lambda c, k: al * c + be * k   # noqa: E731
         e_p, e_b, e_w, e_3, e_g = (e(p.C_p, p.K_p), e(p.C_b, p.K_b), e(p.C_w, p.K_w), e(m.c3, m.k3),
@@ -171,11 +172,11 @@ class AliasBasis:
         else:
             B[:N, jb, j3[0]] = B[:N, j3[0], jb] = -e_3
             B[:N, j3[0], j3[0]] = cm * p.M_oc + e_3 + e_g
-        unused = ~self.used
-        B[unused] = 0.0
-        B.transpose(0, 2, 1)[unused] = 0.0
-        r, j = np.nonzero(unused)
-        B[r, j, j] = 1.0 if cm or al or be else 0.0
+        free = ~self.used
+        B[free] = 0.0
+        B.transpose(0, 2, 1)[free] = 0.0
+        r, j = np.nonzero(~self.used)
+        B[r, j, j] = unused
         return B, -2.0 * e_w
 
     def dense(self, cm: float, al: float, be: float) -> np.ndarray:
@@ -406,11 +407,8 @@ class AliasStep:
         self.basis, self.h = basis, float(h)
         R, b = basis.R, basis.b
         hh, hv = 0.25 * h * h, 0.5 * h
-        Bc, wc = basis.blocks(0.0, 1.0, 0.0)
-        Bk, wk = basis.blocks(0.0, 0.0, 1.0)
-        unused = ~basis.used
-        r_u, j_u = np.nonzero(unused)
-        Bc[r_u, j_u, j_u] = Bk[r_u, j_u, j_u] = 0.0        # no damping or stiffness at unused slots
+        Bc, wc = basis.blocks(0.0, 1.0, 0.0, unused=0.0)     # no damping or stiffness at unused slots
+        Bk, wk = basis.blocks(0.0, 0.0, 1.0, unused=0.0)
         self.S = S = AliasSolve(basis, 1.0, hv, hh)          # S^-1 = B^-1 - Z M2 Z'
         Binv, Z, G, M2, U = S.Binv, S.Zb, S.G, S.M2, basis.U
         # the right-hand side -(C vp + K up) of the state Z0 = [u | v | a]:
@@ -430,14 +428,13 @@ class AliasStep:
         wr = basis.rail.width
         self.Binv_r = np.ascontiguousarray(Binv[:, :, :wr])          # rail columns (R, b, w_r)
         self.Z_rt = np.ascontiguousarray(Z[:, :wr, :].reshape(-1, 2).T)  # (2, R w_r)
-        self.Z, self.M2 = Z.reshape(R * b, 2), M2
 
     def free_end(self, Z0: np.ndarray) -> np.ndarray:
         """End state (R, 3b) of the step from Z0 with no end load (the loads' part is
         :meth:`load_response`)."""
         h, b = self.h, self.basis.b
         a = np.matmul(self.TB, Z0[:, :, None])[:, :, 0]
-        a += (self.Z @ (self.F @ Z0.reshape(-1))).reshape(a.shape)     # a_free (R, b)
+        a += (self.S.Z @ (self.F @ Z0.reshape(-1))).reshape(a.shape)   # a_free (R, b)
         out = np.empty_like(Z0)
         u, v, acc = Z0[:, :b], Z0[:, b:2 * b], Z0[:, 2 * b:]
         # u1 = u + h v + h^2/4 (a0 + a_free), v1 = v + h/2 (a0 + a_free), a1 = a_free
@@ -455,8 +452,19 @@ class AliasStep:
         accelerations per unit load; the end displacements are h^2/4 of them, velocities h/2]."""
         a = self.Binv_r @ Ys
         zf = self.Z_rt @ Ys.reshape(-1, Ys.shape[2])                    # Z' f (2, m)
-        a -= (self.Z @ (self.M2 @ zf)).reshape(a.shape)
+        a -= (self.S.Z @ (self.S.M2 @ zf)).reshape(a.shape)
         return a
+
+    def add_end_acceleration(self, Z: np.ndarray, a: np.ndarray) -> None:
+        """Add to the end state Z (R, 3b), in place, an end acceleration a (R, b) or (R b,)
+        and its Newmark share of displacement (h^2/4 a) and velocity (h/2 a). (For the load
+        response A (R, b, m) and end forces P, pass A.reshape(-1, m) @ P: one product, where
+        A @ P would loop over the R b rows.)"""
+        b = self.basis.b
+        a = a.reshape(Z.shape[0], b)
+        Z[:, :b] += (0.25 * self.h * self.h) * a
+        Z[:, b:2 * b] += (0.5 * self.h) * a
+        Z[:, 2 * b:] += a
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """S^-1 rhs for rhs (R, b) in class coordinates."""

@@ -160,7 +160,7 @@ def sine_modes(x: np.ndarray, n_modes: int, mass_per_length: float, length: floa
     """Mass-normalised simply supported modes Y_k(x), shape (len(x), n_modes) [kg^-0.5].
 
     For a few positions (the load points) sin(k theta), theta = pi x / l, is the imaginary
-    part of exp(i q M theta) exp(i r theta) with k = q M + r, M = 32: 2 sqrt(K)-odd complex
+    part of exp(i q M theta) exp(i r theta) with k = q M + r, M = 32: K/M + M complex
     exponentials per point and one product per mode instead of K sines of arguments up to
     K pi (the same accuracy: both carry the rounding of k theta, ~1e-13 at K = 640)."""
     x = np.asarray(x, float)
@@ -606,13 +606,15 @@ class TrackModel:
         return TrackState.of_hat(Z, self.alias_basis())
 
     def restarted(self, s: TrackState, df: np.ndarray) -> TrackState:
-        """s with its acceleration restarted for a load vector changed by df [N] (zero
-        outside the rail modal block, where the mass is 1): a + df / M, same u and v."""
+        """s with its acceleration restarted for a load vector changed by df [N]: a + M^-1 df,
+        same u and v (in class coordinates when s has them: M is the same per level there)."""
+        da = df / self.mass
         if s.hat is not None:
+            basis = self.alias_basis()
             Z = s.hat.copy()
-            Z.reshape(-1)[self.alias_basis().rail_flat3[2]] += df[self.sl_r]
-            return TrackState.of_hat(Z, self.alias_basis())
-        return TrackState(s.u, s.v, s.a + df / self.mass)
+            Z[:, 2 * basis.b:] += basis.force_hat(da)
+            return TrackState.of_hat(Z, basis)
+        return TrackState(s.u, s.v, s.a + da)
 
     def step(self, s: TrackState, h: float, f1: np.ndarray) -> TrackState:
         """One Newmark average-acceleration step of size h [s] with end-of-step force f1 [N].
@@ -620,13 +622,9 @@ class TrackModel:
         In alias-class coordinates (fmu_track.alias_classes): the matrices are block diagonal
         per class plus a rank-2 term, so a step is O(N) instead of the O((K + 2N + K~)^2) of a
         dense solve (and the O(N^2) of :meth:`step_condensed`); same result to round-off (tested)."""
-        st, basis = self.alias_step(h), self.alias_basis()
+        st = self.alias_step(h)
         Z = st.free_end(self.hat_of(s))
-        a = st.solve(basis.force_hat(f1))
-        b = basis.b
-        Z[:, :b] += (0.25 * h * h) * a
-        Z[:, b:2 * b] += (0.5 * h) * a
-        Z[:, 2 * b:] += a
+        st.add_end_acceleration(Z, st.solve(self.alias_basis().force_hat(f1)))
         return self.state_of_hat(Z)
 
     def step_condensed(self, s: TrackState, h: float, f1: np.ndarray) -> TrackState:

@@ -47,10 +47,8 @@ class PendingStep:
     # ------------------------------------------------------------------ one internal step
     def _restart(self) -> tuple[np.ndarray, TrackState]:
         """Load vector at t and the committed state with its acceleration for that load."""
-        m = self.m
-        f0 = m.load_vector(self.x, self.P0)
-        s = self.s0
-        return f0, TrackState(s.u, s.v, s.a + (f0 - self.f_prev) / m.mass)
+        f0 = self.m.load_vector(self.x, self.P0)
+        return f0, self.m.restarted(self.s0, f0 - self.f_prev)
 
     def _inside(self) -> np.ndarray:
         return (self.x1 >= 0.0) & (self.x1 <= self.m.l)
@@ -61,11 +59,8 @@ class PendingStep:
         step of fmu_track.alias_classes.AliasStep and its load response."""
         m, h = self.m, self.h
         basis, st = m.alias_basis(), m.alias_step(h)
-        Z0 = m.hat_of(self.s0).copy()
-        # the acceleration restarted for the load at t (rail modal unknowns: unit mass)
-        f0 = m.load_vector(self.x, self.P0)
-        Z0.reshape(-1)[basis.rail_flat3[2]] += (f0 - self.f_prev)[m.sl_r]
-        Z1 = st.free_end(Z0)
+        _, s0 = self._restart()
+        Z1 = st.free_end(m.hat_of(s0))
         # a load outside the track must carry no force (checked at the commit): no column
         inside = self._inside()
         Y1 = m.rail_modes_at(self.x1, copy=False)
@@ -101,12 +96,8 @@ class PendingStep:
         if self._eval is None or self._eval[0] != key:
             if self._affine is not None:
                 _, _, _, Z1, AG = self._affine
-                h, R, b = self.h, Z1.shape[0], AG.shape[1]
-                aL = (AG.reshape(R * b, -1) @ P1).reshape(R, b)
                 Z = Z1.copy()
-                Z[:, :b] += (0.25 * h * h) * aL
-                Z[:, b:2 * b] += (0.5 * h) * aL
-                Z[:, 2 * b:] += aL
+                self.m.alias_step(self.h).add_end_acceleration(Z, AG.reshape(-1, AG.shape[2]) @ P1)
                 s1 = self.m.state_of_hat(Z)
                 f1 = self.m.load_vector(self.x1, P1)
             else:

@@ -236,7 +236,7 @@ class RailtrackTrack(SafeSlave):
         m.check_loads(x + V * h, P + R * h, names=self._load_names)  # also valid at the end of the step
         f = m.load_vector(x, P)
         moving = bool(np.any(V != 0.0) or np.any(R != 0.0))
-        nsub = max(1, math.ceil(h / self.values["max_internal_step"] * (1 - 1e-12)))
+        nsub = self._nsub(h)
         dt = h / nsub
         # restart from the acceleration consistent with the force at the start of the step
         # (same u, v: only the force term changes), so that a load that jumps at a

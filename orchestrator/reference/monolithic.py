@@ -575,7 +575,7 @@ def solve_fixed_step(
     condensed, alias = track_solver == "condensed", track_solver == "alias"
     if alias:  # the track FMU's kernel: the state in alias-class coordinates Z (R, 3b)
         basis, ast = trk.alias_basis(), trk.alias_step(h)
-        b_cls, ur_idx = basis.b, basis.rail_flat3[0]
+        ur_idx = basis.rail_flat3[0]
     elif condensed:  # the point-load solves per step (_Condensed.solve_rail)
         cs = trk._condensed(h)
         sinv_r = None
@@ -641,11 +641,8 @@ def solve_fixed_step(
         iters_max = max(iters_max, it)
         # end-of-step state with the converged forces
         if alias:
-            aL = (a_unit.reshape(-1, a_unit.shape[2]) @ P).reshape(Zf.shape[0], b_cls)
             Z = Zf
-            Z[:, :b_cls] += hh * aL
-            Z[:, b_cls:2 * b_cls] += 0.5 * h * aL
-            Z[:, 2 * b_cls:] += aL
+            ast.add_end_acceleration(Z, a_unit.reshape(-1, a_unit.shape[2]) @ P)
             s = trk.state_of_hat(Z)     # u, v, a made when read (the records)
             finite = bool(np.isfinite(Z).all())
         else:
