@@ -138,8 +138,9 @@ class AliasBasis:
         U[:N, self.jb, 1] = self.Q[-1]
         self.U = U
         self._zone: dict = {}
-        self._coef_r_col = np.ascontiguousarray(self.rail.coef[:N, :, None])
-        self._coef_3_col = np.ascontiguousarray(self.beam.coef[:N, :, None]) if m.asphalt else None
+        self._coef_r = np.ascontiguousarray(self.rail.coef[:N])
+        self._coef_3 = np.ascontiguousarray(self.beam.coef[:N]) if m.asphalt else None
+        self._sb_cols = np.array([self.js, 2 * b + self.js, self.jb, 2 * b + self.jb])  # into (R, 3b)
 
     # ------------------------------------------------------------------ matrices
     def blocks(self, cm: float, al: float, be: float, unused: float = 1.0) -> tuple[np.ndarray, float]:
@@ -340,41 +341,41 @@ class AliasBasis:
                 i = np.arange(N) + 0.5
                 norms = np.sqrt((np.sin(np.outer(i, c) * (math.pi / N)) ** 2).sum(axis=0))
                 ops = (None, zone, np.exp(-0.5j * math.pi * c / N) / norms)
-            else:
-                ops = (np.ascontiguousarray(self.Q[zone]), zone, None)
+            else:   # Q[zone]' (N, nz): the class values X (m, N) times it give (m, nz)
+                ops = (np.ascontiguousarray(self.Q[zone].T), zone, None)
             self._zone = {key: ops}
         return ops
 
-    def _sleeper_values(self, X: np.ndarray, Qz, zone, twiddle) -> np.ndarray:
-        """Q[zone] X for class values X (N, m): the dense rows, or for long tracks the DST-III
-        by FFT: sum_c X_c sin(c pi (2i - 1)/(2N)) / ||.|| = 2N Im(ifft(a))_i with a_c =
+    def _sleeper_values(self, X: np.ndarray, Qzt, zone, twiddle) -> np.ndarray:
+        """(Q[zone] X')' for class values X (m, N): the dense rows, or for long tracks the
+        DST-III by FFT: sum_c X_c sin(c pi (2i - 1)/(2N)) / ||.|| = 2N Im(ifft(a))_i with a_c =
         X_c exp(-i pi c/(2N)) / ||.|| (c = 1..N, zero elsewhere, length 2N)."""
-        if Qz is not None:
-            return Qz @ X
+        if Qzt is not None:
+            return X @ Qzt
         N = self.N
-        a = np.zeros((2 * N, X.shape[1]), complex)
-        a[1:N + 1] = X * twiddle[:, None]
-        return (2 * N) * np.fft.ifft(a, axis=0)[1:N + 1][zone].imag
+        a = np.zeros((X.shape[0], 2 * N), complex)
+        a[:, 1:N + 1] = X * twiddle
+        return (2 * N) * np.fft.ifft(a, axis=1)[:, 1:N + 1][:, zone].imag
 
     def zone_values(self, Z: np.ndarray, zone: np.ndarray):
         """TrackModel.zone_values from the state Z: displacement (4, nz), acceleration (4, nz)
         of rail, sleeper, ballast, layer 3 and the subgrade force (nz,) [m, m/s^2, N]."""
-        Qz, zi, tw = self._zone_ops(zone)
+        Qzt, zi, tw = self._zone_ops(zone)
         N, b, wr = self.N, self.b, self.rail.width
         Z3 = Z[:N].reshape(N, 3, b)
-        X = np.empty((N, 9))                                                 # class values
-        fold = np.matmul(Z3[:, :, :wr], self._coef_r_col)                    # rail at the sleepers: u, v, a
-        X[:, 0], X[:, 1] = fold[:, 0, 0], fold[:, 2, 0]
-        X[:, 2], X[:, 3] = Z3[:, 0, self.js], Z3[:, 2, self.js]
-        X[:, 4], X[:, 5] = Z3[:, 0, self.jb], Z3[:, 2, self.jb]
+        # class values, rows: displacements of rail, sleeper, ballast, layer 3, their
+        # accelerations, the layer's velocity
+        X = np.empty((9, N))
+        X[[0, 4]] = np.einsum("nqk,nk->qn", Z3[:, ::2, :wr], self._coef_r)      # rail at the sleepers: u, a
+        X[[1, 5, 2, 6]] = Z[:N, self._sb_cols].T                            # sleeper u, a; ballast u, a
         if self.asphalt:
             j3 = self.j3
-            X[:, 6:9] = np.matmul(Z3[:, :, j3[0]:j3[-1] + 1], self._coef_3_col)[:, :, 0]
+            X[[3, 8, 7]] = np.einsum("nqk,nk->qn", Z3[:, :, j3[0]:j3[-1] + 1], self._coef_3)
         else:
-            X[:, 6:9] = Z3[:, :, self.j3[0]]
-        V = self._sleeper_values(X, Qz, zi, tw)                             # (nz, 9)
+            X[[3, 8, 7]] = Z3[:, :, self.j3[0]].T
+        V = self._sleeper_values(X, Qzt, zi, tw)                            # (9, nz)
         p = self.m.p
-        return V[:, [0, 2, 4, 6]].T, V[:, [1, 3, 5, 8]].T, p.K_g * V[:, 6] + p.C_g * V[:, 7]
+        return V[:4], V[4:8], p.K_g * V[3] + p.C_g * V[8]
 
 
 class AliasSolve:
@@ -407,45 +408,49 @@ class AliasStep:
         self.basis, self.h = basis, float(h)
         R, b = basis.R, basis.b
         hh, hv = 0.25 * h * h, 0.5 * h
+        self._newmark = np.array([hh, hv, 1.0])   # shares of an end acceleration in u1, v1, a1
         Bc, wc = basis.blocks(0.0, 1.0, 0.0, unused=0.0)     # no damping or stiffness at unused slots
         Bk, wk = basis.blocks(0.0, 0.0, 1.0, unused=0.0)
         self.S = S = AliasSolve(basis, 1.0, hv, hh)          # S^-1 = B^-1 - Z M2 Z'
         Binv, Z, G, M2, U = S.Binv, S.Zb, S.G, S.M2, basis.U
-        # the right-hand side -(C vp + K up) of the state Z0 = [u | v | a]:
-        # -[K, h K + C, h^2/4 K + h/2 C] Z0 = R_B Z0 + U g,  g = Gam Z0 (on the ballast unknowns)
-        RB = -np.concatenate([Bk, h * Bk + Bc, hh * Bk + hv * Bc], axis=2)          # (R, b, 3b)
-        cw = np.array([wk, h * wk + wc, hh * wk + hv * wc])
-        Gam = -(cw[None, None, :, None] * U.transpose(2, 0, 1)[:, :, None, :])     # (2, R, 3, b)
-        Gam = Gam.reshape(2, R, 3 * b)
-        TB = Binv @ RB                                      # B^-1 R_B (R, b, 3b)
-        ZRB = np.einsum("rik,rij->krj", Z, RB)              # Z' R_B (2, R, 3b)
-        # a_free = TB Z0 + Z (F Z0),  F = (I - M2 G) Gam - M2 Z' R_B
+        # the right-hand side -(K up + C vp) of the Newmark predictors [up | vp] (up = u + h v +
+        # h^2/4 a, vp = v + h/2 a of the state Z0 = [u | v | a]): R_B [up | vp] + U g with
+        # R_B = -[K_B, C_B] and g = Gam [up | vp] (on the ballast unknowns)
+        RB = -np.concatenate([Bk, Bc], axis=2)                                    # (R, b, 2b)
+        cw = np.array([wk, wc])
+        Gam = -(cw[None, None, :, None] * U.transpose(2, 0, 1)[:, :, None, :])     # (2, R, 2, b)
+        Gam = Gam.reshape(2, R, 2 * b)
+        TB = Binv @ RB                                      # B^-1 R_B (R, b, 2b)
+        ZRB = np.einsum("rik,rij->krj", Z, RB)              # Z' R_B (2, R, 2b)
+        # a_free = TB p + Z (F p),  F = (I - M2 G) Gam - M2 Z' R_B  (p: the predictors)
         F = np.einsum("kl,lrj->krj", np.eye(2) - M2 @ G, Gam) - np.einsum("kl,lrj->krj", M2, ZRB)
-        # the end state: [u1; v1; a1] = P Z0 + [hh; hv; 1] a_free (P: the Newmark predictor;
-        # free_end applies it by vector operations)
+        # the end state: u1 = up + h^2/4 a_free, v1 = vp + h/2 a_free, a1 = a_free
         self.TB = np.ascontiguousarray(TB)
-        self.F = np.ascontiguousarray(F.reshape(2, R * 3 * b))
+        self.F = np.ascontiguousarray(F.reshape(2, R * 2 * b))
         wr = basis.rail.width
         self.Binv_r = np.ascontiguousarray(Binv[:, :, :wr])          # rail columns (R, b, w_r)
         self.Z_rt = np.ascontiguousarray(Z[:, :wr, :].reshape(-1, 2).T)  # (2, R w_r)
 
     def free_end(self, Z0: np.ndarray) -> np.ndarray:
         """End state (R, 3b) of the step from Z0 with no end load (the loads' part is
-        :meth:`load_response`)."""
-        h, b = self.h, self.basis.b
-        a = np.matmul(self.TB, Z0[:, :, None])[:, :, 0]
-        a += (self.S.Z @ (self.F @ Z0.reshape(-1))).reshape(a.shape)   # a_free (R, b)
-        out = np.empty_like(Z0)
-        u, v, acc = Z0[:, :b], Z0[:, b:2 * b], Z0[:, 2 * b:]
-        # u1 = u + h v + h^2/4 (a0 + a_free), v1 = v + h/2 (a0 + a_free), a1 = a_free
-        s = acc + a
-        np.multiply(s, 0.25 * h * h, out=out[:, :b])
-        out[:, :b] += u
-        out[:, :b] += h * v
-        np.multiply(s, 0.5 * h, out=out[:, b:2 * b])
-        out[:, b:2 * b] += v
-        out[:, 2 * b:] = a
-        return out
+        :meth:`load_response`): from the Newmark predictors up, vp, a_free = S^-1 (-K up - C vp)."""
+        h = self.h
+        R, b = Z0.shape[0], self.basis.b
+        Z3 = Z0.reshape(R, 3, b)
+        u, v, acc = Z3[:, 0], Z3[:, 1], Z3[:, 2]
+        p = np.empty((R, 2, b))                                        # up, vp
+        np.multiply(acc, 0.25 * h * h, out=p[:, 0])
+        p[:, 0] += u
+        p[:, 0] += h * v
+        np.multiply(acc, 0.5 * h, out=p[:, 1])
+        p[:, 1] += v
+        a = np.matmul(self.TB, p.reshape(R, 2 * b, 1))[:, :, 0]
+        a += (self.S.Z @ (self.F @ p.reshape(-1))).reshape(R, b)        # a_free (R, b)
+        out = np.empty((R, 3, b))
+        np.multiply(self._newmark[:2, None], a[:, None, :], out=out[:, :2])
+        out[:, :2] += p
+        out[:, 2] = a
+        return out.reshape(R, 3 * b)
 
     def load_response(self, Ys: np.ndarray) -> np.ndarray:
         """S^-1 of rail modal loads placed in the rail slots Ys (R, w_r, m): (R, b, m) [the end
@@ -460,11 +465,14 @@ class AliasStep:
         and its Newmark share of displacement (h^2/4 a) and velocity (h/2 a). (For the load
         response A (R, b, m) and end forces P, pass A.reshape(-1, m) @ P: one product, where
         A @ P would loop over the R b rows.)"""
-        b = self.basis.b
-        a = a.reshape(Z.shape[0], b)
-        Z[:, :b] += (0.25 * self.h * self.h) * a
-        Z[:, b:2 * b] += (0.5 * self.h) * a
-        Z[:, 2 * b:] += a
+        R, b = Z.shape[0], self.basis.b
+        Z.reshape(R, 3, b)[...] += self._newmark[:, None] * a.reshape(R, 1, b)   # one broadcast
+
+    def with_end_acceleration(self, Z: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """A new end state: Z (R, 3b) with the end acceleration a added as in
+        :meth:`add_end_acceleration` (the same values; Z unchanged)."""
+        R, b = Z.shape[0], self.basis.b
+        return (Z.reshape(R, 3, b) + self._newmark[:, None] * a.reshape(R, 1, b)).reshape(R, 3 * b)
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """S^-1 rhs for rhs (R, b) in class coordinates."""

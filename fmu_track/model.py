@@ -29,6 +29,7 @@ once per internal step size.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields, replace
 
@@ -153,7 +154,21 @@ def param_names() -> list[str]:
 
 #: up to this many positions sine_modes factorises sin(k theta) (a few load points per call)
 FACTORED_SINES_MAX_POINTS = 16
+POSITION_ULPS = 64
+#: gravity outputs remembered per process (TrackModel.gravity_outputs): values only, by the
+#: parameters, loads and zone they were computed for
+GRAVITY_OUTPUTS_KEPT = 32
+_GRAVITY_OUTPUTS: dict = {}
 _FACTOR = 32
+
+
+@functools.lru_cache(maxsize=8)
+def _factored_exponents(n_modes: int) -> tuple[int, np.ndarray]:
+    """(nq, i [q M for q < nq, then r for r < M]) of sine_modes' factorisation (M = 32)."""
+    nq = (n_modes + _FACTOR) // _FACTOR
+    ks = 1j * np.r_[np.arange(nq) * float(_FACTOR), np.arange(_FACTOR, dtype=float)]
+    ks.setflags(write=False)
+    return nq, ks
 
 
 def sine_modes(x: np.ndarray, n_modes: int, mass_per_length: float, length: float) -> np.ndarray:
@@ -166,9 +181,9 @@ def sine_modes(x: np.ndarray, n_modes: int, mass_per_length: float, length: floa
     x = np.asarray(x, float)
     if x.ndim == 1 and x.size <= FACTORED_SINES_MAX_POINTS:
         th = x * (math.pi / length)
-        nq = (n_modes + _FACTOR) // _FACTOR
-        hi = np.exp(1j * np.multiply.outer(th, np.arange(nq) * float(_FACTOR)))    # (n, nq)
-        lo = np.exp(1j * np.multiply.outer(th, np.arange(_FACTOR, dtype=float)))   # (n, M)
+        nq, ks = _factored_exponents(n_modes)
+        e = np.exp(np.multiply.outer(th, ks))          # (n, nq + M): exp(i q M th), then exp(i r th)
+        hi, lo = e[:, :nq], e[:, nq:]
         z = (hi[:, :, None] * lo[:, None, :]).reshape(x.size, -1)[:, 1:n_modes + 1]
         return z.imag * math.sqrt(2.0 / (mass_per_length * length))
     k = np.arange(1, n_modes + 1)
@@ -319,6 +334,10 @@ class TrackModel:
         N, K = p.n_sleepers, p.n_modes_rail
         self.N, self.K = N, K
         self.l = p.length
+        #: load positions closer than this [m] count as the same point (64 ulp of the track
+        #: length): the end of one step and the start of the next, computed by the master
+        #: and by the track in different orders of operations (fmu_track.pending)
+        self.position_tolerance = POSITION_ULPS * np.spacing(max(self.l, 1.0))
         self.x_sleepers = (np.arange(1, N + 1) - 0.5) * p.d
         self.phi = sine_modes(self.x_sleepers, K, p.m_r, self.l)            # N x K
         self.phi_op = SleeperModes(self.phi)
@@ -430,8 +449,10 @@ class TrackModel:
         f = np.zeros(self.n)
         P = np.asarray(P, float)
         active = P != 0.0
-        if np.any(active):
-            f[self.sl_r] = self._modes_cached(np.asarray(x, float)[active]).T @ P[active]
+        if active.all():   # the usual case: every load carries force (no copies)
+            f[self.sl_r] = P @ self._modes_cached(np.asarray(x, float))
+        elif active.any():
+            f[self.sl_r] = P[active] @ self._modes_cached(np.asarray(x, float)[active])
         return f
 
     def _modes_cached(self, x: np.ndarray) -> np.ndarray:
@@ -449,8 +470,14 @@ class TrackModel:
     def check_loads(self, x: np.ndarray, P: np.ndarray, names=None) -> None:
         """ValueError for a non-zero load outside [0, l] or a non-finite x or P."""
         x, P = np.asarray(x, float), np.asarray(P, float)
+        # the usual case, with Python floats (a few loads): the sum is finite when every value
+        # is (NaN and inf propagate; an overflow to inf only takes the slower path) and every
+        # load is on the track
+        xs = x.tolist()
+        if xs and math.isfinite(sum(xs) + sum(P.tolist())) and min(xs) >= 0.0 and max(xs) <= self.l:
+            return
         if np.isfinite(x).all() and np.isfinite(P).all() and ((P == 0.0) | ((x >= 0.0) & (x <= self.l))).all():
-            return  # the usual case, without the per-load messages below
+            return  # loads off the track that carry no force
         for j, (xj, Pj) in enumerate(zip(np.asarray(x, float).tolist(), np.asarray(P, float).tolist())):
             nx = names[j][0] if names else f"x[{j + 1}]"
             nP = names[j][1] if names else f"P[{j + 1}]"
@@ -763,7 +790,22 @@ class TrackModel:
         displacement``, ``self_weight.subgrade_force``, ``beam_weight.*`` (same, for the
         asphalt beam's weight alone) at :meth:`zone_middle`, and ``quasi_static.<L>.
         max_displacement``, ``quasi_static.max_subgrade_force`` of the loads (x_j, P_j)
-        (:meth:`quasi_static_envelope`); L in rail, sleeper, ballast, layer3 [m, N]."""
+        (:meth:`quasi_static_envelope`); L in rail, sleeper, ballast, layer3 [m, N].
+
+        Remembered per process by the parameters, loads and zone (:data:`_GRAVITY_OUTPUTS`):
+        a study starts many runs of the same track under the same static loads, and the
+        envelope is most of a run's start (≈ 40 ms of ≈ 50 ms at 160 sleepers)."""
+        x, P, zone = (np.asarray(a, float if i < 2 else int).ravel() for i, a in enumerate((x, P, zone)))
+        key = (self.p, x.tobytes(), P.tobytes(), zone.tobytes())
+        out = _GRAVITY_OUTPUTS.get(key)
+        if out is None:
+            out = self._gravity_outputs(x, P, zone)
+            if len(_GRAVITY_OUTPUTS) >= GRAVITY_OUTPUTS_KEPT:
+                _GRAVITY_OUTPUTS.clear()
+            _GRAVITY_OUTPUTS[key] = out
+        return dict(out)
+
+    def _gravity_outputs(self, x, P, zone) -> dict:
         mid = self.zone_middle(zone)
         out = {}
         for prefix, (disp, ground) in self.gravity_fields().items():
@@ -1201,3 +1243,9 @@ class Envelope:
 
     def copy(self) -> "Envelope":
         return Envelope(self.max_disp.copy(), self.max_acc.copy(), self.max_ground)
+
+    def updated(self, disp: np.ndarray, acc: np.ndarray, ground: np.ndarray) -> "Envelope":
+        """A new envelope: this one updated with zone values (this one unchanged; the same
+        values as copy() then update_from(), without the copies)."""
+        return Envelope(np.maximum(self.max_disp, disp.max(axis=1)), np.maximum(self.max_acc, np.abs(acc).max(axis=1)),
+                        max(self.max_ground, float(ground.max())))

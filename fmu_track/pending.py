@@ -30,23 +30,48 @@ class PendingStep:
     ``f_prev``: the load vector the committed state was integrated with [N] (its acceleration
     is restarted for the load at t); ``env0``: the envelope up to t; ``x``, ``V``: load
     positions at t [m] and speeds [m/s]; ``P0``: forces at t [N]; ``zone_fn(state) ->
-    (zone values, probe values)`` (the slave's zone evaluation, with its reference offset).
+    (zone values, probe values)`` (the slave's zone evaluation, with its reference offset);
+    ``continues``: the caller knows that the load vector at t is ``f_prev`` itself (the
+    committed step ended at the positions x with the forces P0, bit for bit): the state is
+    then taken as it is, without a restart.
     """
 
     def __init__(self, model: TrackModel, s0: TrackState, f_prev: np.ndarray, env0: Envelope,
-                 x: np.ndarray, V: np.ndarray, P0: np.ndarray, h: float, nsub: int, zone_fn):
+                 x: np.ndarray, V: np.ndarray, P0: np.ndarray, h: float, nsub: int, zone_fn,
+                 continues: bool = False):
         self.m, self.s0, self.f_prev, self.env0 = model, s0, f_prev, env0
+        self.continues = bool(continues)
         self.x, self.V, self.P0 = (np.array(a, dtype=float) for a in (x, V, P0))
         self.h, self.nsub, self.zone_fn = float(h), int(nsub), zone_fn
         self.x1 = self.x + self.V * (self.nsub * (self.h / self.nsub))  # the substep loop's last position, bit for bit
+        self._x1_on_track = np.minimum(np.maximum(self.x1, 0.0), model.l)
+        self._x1_list = self._x1_on_track.tolist()
         self._affine = self._affine_map() if self.nsub == 1 else None
         self._eval = None   # (key, state, f1): the end state at the force last evaluated
         self._zone = None   # (key, envelope, probe values)
         self._gain_r = None  # general path: rail modal response to unit end forces (K, n_loads)
 
+    def continued_by(self, x: np.ndarray, P: np.ndarray) -> bool:
+        """True when this step, committed, ended with the load vector of forces P [N] at x [m]
+        bit for bit (one internal step, evaluated last at P, x its end positions): a next step
+        from x with P then starts from the committed state as it is (``continues``)."""
+        return (self._affine is not None and self._eval is not None and np.array_equal(x, self.x1)
+                and self._eval[0] == np.asarray(P, dtype=float).tobytes())
+
+    def snapped(self, x: np.ndarray) -> np.ndarray:
+        """Positions x [m] with each one within the model's position tolerance of this step's
+        end position x1 replaced by x1 (clipped to the track), bit for bit: a master computes
+        the wheels' positions at t + h in its own order of operations, a few ulp away."""
+        x1, tol = self._x1_on_track, self.m.position_tolerance
+        if all(abs(a - b) <= tol for a, b in zip(x.tolist(), self._x1_list)):   # a few loads: floats
+            return x1.copy()
+        return np.where(np.abs(x - x1) <= tol, x1, x)
+
     # ------------------------------------------------------------------ one internal step
     def _restart(self) -> tuple[np.ndarray, TrackState]:
         """Load vector at t and the committed state with its acceleration for that load."""
+        if self.continues:
+            return self.f_prev, self.s0
         f0 = self.m.load_vector(self.x, self.P0)
         return f0, self.m.restarted(self.s0, f0 - self.f_prev)
 
@@ -59,6 +84,7 @@ class PendingStep:
         step of fmu_track.alias_classes.AliasStep and its load response."""
         m, h = self.m, self.h
         basis, st = m.alias_basis(), m.alias_step(h)
+        self._step = st
         _, s0 = self._restart()
         Z1 = st.free_end(m.hat_of(s0))
         # a load outside the track must carry no force (checked at the commit): no column
@@ -96,8 +122,7 @@ class PendingStep:
         if self._eval is None or self._eval[0] != key:
             if self._affine is not None:
                 _, _, _, Z1, AG = self._affine
-                Z = Z1.copy()
-                self.m.alias_step(self.h).add_end_acceleration(Z, AG.reshape(-1, AG.shape[2]) @ P1)
+                Z = self._step.with_end_acceleration(Z1, AG.reshape(-1, AG.shape[2]) @ P1)
                 s1 = self.m.state_of_hat(Z)
                 f1 = self.m.load_vector(self.x1, P1)
             else:
@@ -114,9 +139,7 @@ class PendingStep:
             s1, _ = self.state_at(P1)
             if self._zone is None or self._zone[0] != key:  # the general path filled it
                 zvals, pvals = self.zone_fn(s1)
-                env = self.env0.copy()
-                env.update_from(*zvals)
-                self._zone = (key, env, pvals)
+                self._zone = (key, self.env0.updated(*zvals), pvals)
         return self._zone[1], self._zone[2]
 
     def commit(self, P1: np.ndarray, names=None) -> tuple[TrackState, np.ndarray, Envelope, tuple]:

@@ -48,6 +48,7 @@ class RailtrackTrack(SafeSlave):
         # force; outputs at t + h follow the force inputs until the next doStep commits it
         self._pending: PendingStep | None = None
         self._shown = None  # (forces key, zone published?) of the outputs last published
+        self._C_shown = None  # (pending step, positions key) of the compliance outputs last published
         n = self.n_loads
         self._C_names = [f"load[{i}].compliance[{j}]" for i in range(1, n + 1) for j in range(1, n + 1)]
         self._out_names = [f"load[{j}].{q}" for q in ("displacement", "velocity") for j in range(1, n + 1)]
@@ -58,6 +59,11 @@ class RailtrackTrack(SafeSlave):
         zone_out = [s.name for s in self.specs if s.name.startswith(("probe.", "envelope."))
                     and s.causality == "output" and s.name != "probe.x"]
         self._zone_vrs = {vr for vr, nm in self._real_names.items() if nm in set(zone_out)}
+        #: the probe and envelope outputs in the order _publish_zone writes them
+        self._zone_names = ([f"probe.{k}.displacement" for k in LAYERS] + [f"probe.{k}.acceleration" for k in LAYERS]
+                            + [f"envelope.{k}.max_displacement" for k in LAYERS]
+                            + [f"envelope.{k}.max_acceleration" for k in LAYERS]
+                            + ["probe.subgrade_force", "envelope.max_subgrade_force"])
 
     # ------------------------------------------------------------------ helpers
     def _parameters(self) -> TrackParameters:
@@ -106,10 +112,12 @@ class RailtrackTrack(SafeSlave):
         x = x + np.array([self.values[n] for n in self._V_names]) * (self.time - self._t_x)
         m = self.model
         # outputs at positions outside the track are those of the rail's simple supports (0)
-        xc = np.clip(x, 0.0, m.l)
+        xc = np.minimum(np.maximum(x, 0.0), m.l)
+        if self._pending is not None:  # the end positions of the pending step, bit for bit
+            xc = self._pending.snapped(xc)
         key = xc.tobytes()
         if key != self._Y_key:  # the master sets the same positions once per step
-            self._Y, self._Y_slope, self._Y_key = m.rail_modes_at(xc), None, key
+            self._Y, self._Y_slope, self._Y_key = m.rail_modes_at(xc, copy=False), None, key
         n = self.n_loads
         Y = self._Y
         vals = self.values
@@ -119,7 +127,10 @@ class RailtrackTrack(SafeSlave):
         else:  # the outputs follow the end force now set (force feedthrough)
             P1 = self._forces_now()
             zr, vr, C = self._pending.rail_outputs(Y, n, P1, key=key)
-            vals.update(zip(self._C_names, C.ravel().tolist()))
+            shown = self._C_shown
+            if shown is None or shown[0] is not self._pending or shown[1] != key:  # fixed for a step and positions
+                vals.update(zip(self._C_names, C.ravel().tolist()))
+                self._C_shown = (self._pending, key)
             u_r = m.rail_modal(self._pending.state_at(P1)[0])[0] if with_slope else None
         vals.update(zip(self._out_names, zr.tolist() + vr.tolist()))
         if with_slope:
@@ -142,13 +153,8 @@ class RailtrackTrack(SafeSlave):
 
     def _publish_zone(self, env, probe_values):
         disp, acc, ground = probe_values
-        for k, layer in enumerate(LAYERS):
-            self.values[f"probe.{layer}.displacement"] = float(disp[k])
-            self.values[f"probe.{layer}.acceleration"] = float(acc[k])
-            self.values[f"envelope.{layer}.max_displacement"] = float(env.max_disp[k])
-            self.values[f"envelope.{layer}.max_acceleration"] = float(env.max_acc[k])
-        self.values["probe.subgrade_force"] = float(ground)
-        self.values["envelope.max_subgrade_force"] = float(env.max_ground)
+        vals = np.concatenate([disp, acc, env.max_disp, env.max_acc, [ground, env.max_ground]]).tolist()
+        self.values.update(zip(self._zone_names, vals))
         self._dirty = True  # load-point outputs follow on the next get (they depend on load[j].x)
 
     # ------------------------------------------------------------------ SafeSlave API
@@ -267,10 +273,15 @@ class RailtrackTrack(SafeSlave):
         """Commit the pending step with the end force now set, then start the step [t, t + h]
         from the force now set (held until the master sets the end force)."""
         m = self.model
+        prev = self._pending
         s, f, env, _ = self._commit_pending()
         x, P, V, _ = self._loads(t)
+        continues = False
+        if prev is not None:  # start where the committed step ended (within the position tolerance)
+            x = prev.snapped(x)
+            continues = prev.continued_by(x, P)
         m.check_loads(x + V * h, P, names=self._load_names)
-        pending = PendingStep(m, s, f, env, x, V, P, h, self._nsub(h), self._zone_and_probe)
+        pending = PendingStep(m, s, f, env, x, V, P, h, self._nsub(h), self._zone_and_probe, continues)
         self.state, self.f, self.env, self._pending = s, f, env, pending  # transactional: all at the end
         self._shown = None
         self._dirty = True

@@ -325,3 +325,23 @@ def test_summary_readings_from_an_absolute_run():
     assert r["train_induced"]["max_displacement"]["ballast"] == pytest.approx(5e-4 - 1.2e-4)
     r = gravity_summary(dict(env, subballast_weight=False))["readings"]
     assert r["absolute"]["max_subgrade_force"] == pytest.approx(20000.0)
+
+
+def test_gravity_outputs_are_remembered_by_parameters_loads_and_zone():
+    """A second model of the same parameters gets the first one's values (the same as
+    computing them again); other loads or another zone are computed anew."""
+    import numpy as np
+
+    from fmu_track import model as track_model
+
+    p = track_model.TrackParameters(n_sleepers=24, n_modes_rail=48, n_modes_subballast=48)
+    x, P, zone = np.array([6.0, 8.45]), np.array([45e3, 44e3]), np.arange(6, 18)
+    track_model._GRAVITY_OUTPUTS.clear()
+    first = track_model.TrackModel(p).gravity_outputs(x, P, zone)
+    assert len(track_model._GRAVITY_OUTPUTS) == 1
+    again = track_model.TrackModel(p)
+    assert again.gravity_outputs(x, P, zone) == first == again._gravity_outputs(x, P, zone)
+    other = again.gravity_outputs(x, 1.1 * P, zone)
+    assert other["quasi_static.max_subgrade_force"] != first["quasi_static.max_subgrade_force"]
+    again.gravity_outputs(x, P, zone[:-1])
+    assert len(track_model._GRAVITY_OUTPUTS) == 3
