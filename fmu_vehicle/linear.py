@@ -57,6 +57,7 @@ class LinearVehicle:
         self.stiffness = np.array(stiffness, dtype=float)
         self.gravity_load = np.array(gravity_load, dtype=float)
         self.wheel_dofs = tuple(int(i) for i in wheel_dofs)
+        self.wheel_index = np.array(self.wheel_dofs, dtype=np.intp)  # the same, as an index array
         self.wheel_offsets = np.array(wheel_offsets, dtype=float)
         self.dof_names = tuple(dof_names)
         n = self.n_dof

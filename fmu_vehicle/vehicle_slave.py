@@ -79,11 +79,10 @@ def wheel_io_specs(n_wheels: int, starts: Mapping[str, float]) -> tuple[list[Var
 def wheel_outputs(model: LinearVehicle, static_forces: np.ndarray, q: np.ndarray, v: np.ndarray,
                   x0: float, speed: float, elapsed: float) -> dict[str, float]:
     """Values of the wheel outputs at ``elapsed`` = t - t_start [s]."""
-    pos = model.wheel_positions(x0, speed, elapsed)
-    dofs = list(model.wheel_dofs)
-    n = len(dofs)
-    vals = np.column_stack([q[dofs], v[dofs], pos[:n], static_forces[:n]]).ravel().tolist()
-    return dict(zip(_wheel_output_names(n), vals))
+    n = model.n_wheels
+    cols = (q[model.wheel_index].tolist(), v[model.wheel_index].tolist(),
+            model.wheel_positions(x0, speed, elapsed)[:n].tolist(), np.asarray(static_forces)[:n].tolist())
+    return dict(zip(_wheel_output_names(n), [c[j] for j in range(n) for c in cols]))
 
 
 @functools.lru_cache(maxsize=16)
@@ -136,8 +135,11 @@ class VehicleSlave(SafeSlave):
         # start forces held) waits for its end force; outputs follow the force inputs
         self._pending: tuple | None = None
         self._shown_key: tuple = (None, False)  # (forces key, diagnostics written) of the outputs shown
+        self._C_of = None  # the gain whose compliance outputs were written last
+        self._px = None  # (pending step, forces key, x) of the last _pending_x
         n = len(self._force_names)
         self._C_names = [f"wheel[{i}].compliance[{j}]" for i in range(1, n + 1) for j in range(1, n + 1)]
+        self._qv_names = [f"wheel[{j}].{q}" for q in ("displacement", "velocity") for j in range(1, n + 1)]
         self._gains: dict = {}
         wheel = {f"wheel[{j}].{q}" for j in range(1, n + 1) for q in WHEEL_OUTPUTS} | set(self._C_names)
         self._wheel_vrs = {vr for vr, nm in self._real_names.items() if nm in wheel}
@@ -209,8 +211,9 @@ class VehicleSlave(SafeSlave):
 
     def _forces_now(self) -> np.ndarray:
         n = self._model.n_wheels
-        out = np.array([float(self.values[name]) for name, _ in self._force_names[:n]])
-        if not np.isfinite(out).all():
+        vals = [float(self.values[name]) for name, _ in self._force_names[:n]]
+        out = np.array(vals)
+        if not math.isfinite(sum(vals)) and not np.isfinite(out).all():   # the sum: one test in the usual case
             j = int(np.flatnonzero(~np.isfinite(out))[0])
             raise ValueError(f"{self._force_names[j][0]} = {out[j]!r} is not a finite number (accepted range (-inf, inf)) [N]")
         return out
@@ -240,11 +243,21 @@ class VehicleSlave(SafeSlave):
         x_held = self._integrator.step(self._x, h, f0, n_sub=n_sub)
         G = self._gain(h, n_sub)
         self._pending = (float(h), P0, x_held, G)
-        self.values.update(zip(self._C_names, G[list(self._model.wheel_dofs), :].ravel().tolist()))
+        if self._C_of is not G:  # the same gain every step of the same size: written once
+            self.values.update(zip(self._C_names, G[self._model.wheel_index, :].ravel().tolist()))
+            self._C_of = G
 
     def _pending_x(self, P1: np.ndarray) -> np.ndarray:
+        """x = [q, q'] at t + h for the end forces P1 [N] (the last one remembered: the
+        outputs and the commit ask for the same forces)."""
+        key = P1.tobytes()
+        last = self._px
+        if last is not None and last[0] is self._pending and last[1] == key:
+            return last[2]
         h, P0, x_held, G = self._pending
-        return x_held + G @ (P1 - P0)
+        x = x_held + G @ (P1 - P0)
+        self._px = (self._pending, key, x)
+        return x
 
     def _show_pending(self, vrs) -> None:
         """Outputs at t + h for the wheel forces now set (pending step): the wheel outputs and
@@ -258,8 +271,12 @@ class VehicleSlave(SafeSlave):
         n = model.n_dof
         x = self._pending_x(P1)
         q, v = x[:n], x[n:]
-        self.values.update(wheel_outputs(model, self._static_forces, q, v, float(p["x0"]), float(p["speed"]),
-                                         self.time - self.start_time))
+        if self._shown_key[0] is None:  # the step's first outputs: every wheel output
+            self.values.update(wheel_outputs(model, self._static_forces, q, v, float(p["x0"]), float(p["speed"]),
+                                             self.time - self.start_time))
+        else:  # the same instant: positions and static forces are written already
+            wd = model.wheel_index
+            self.values.update(zip(self._qv_names, np.concatenate([q[wd], v[wd]]).tolist()))
         if diagnostics:
             self.values.update(self.diagnostics(model, p, q, v, model.accelerations(q, v, P1)))
         self._shown_key = (key, diagnostics)
@@ -316,7 +333,7 @@ class VehicleSlave(SafeSlave):
                 "pending_P0": n}
 
     def restore_model_state(self, state: Any) -> None:
-        self._pending, self._shown_key = None, (None, False)
+        self._pending, self._shown_key, self._C_of = None, (None, False), None
         if state is None:
             self._x = None
             return
