@@ -195,6 +195,8 @@ class ContactMonitor:
             raise ValueError(f"in_contact must have shape ({self._n},); got {state.shape}")
         if not (math.isfinite(dt) and dt >= 0.0):
             raise ValueError(f"dt must be finite and >= 0 s; got {dt!r}")
+        if state.all() and self._state.all():  # in contact before and now: nothing changes
+            return
         lost = ~state
         self._events += self._state & lost
         self._time_lost[lost] += dt

@@ -163,6 +163,9 @@ def fra_rms(
 # profiles
 
 
+#: largest point count evaluated with Python floats (SyntheticProfile._at_few)
+FEW_POINTS = 8
+
 class Profile(ABC):
     """Vertical irregularity z_0(x) [m] (positive downward) along the track coordinate x [m].
 
@@ -196,8 +199,8 @@ class Profile(ABC):
     def _check_range(self, x: np.ndarray) -> None:
         if x.size == 0:
             return
-        lo = float(np.min(x))
-        hi = float(np.max(x))
+        lo = float(x.min())
+        hi = float(x.max())
         if not (lo >= self.x_min and hi <= self.x_max):  # also catches NaN
             bad = lo if not lo >= self.x_min else hi
             raise ValueError(
@@ -316,6 +319,7 @@ class SyntheticProfile(Profile):
         else:
             coeff = np.stack((z0, z1 - z0), axis=1)
         self._coeff = coeff  # polynomial in t = (x - x_i)/dx, ascending powers, per interval
+        self._coeff_rows = None  # the same as nested lists (made when first needed: _at_few)
 
     # -- constructors -----------------------------------------------------------------------
 
@@ -457,15 +461,40 @@ class SyntheticProfile(Profile):
         x_arr = np.asarray(x, dtype=float)
         self._check_range(x_arr)
         s = (x_arr - self._x_min) * self._inv_dx
-        i = np.clip(np.asarray(s).astype(np.intp), 0, self._n_points - 2)  # s >= 0: trunc == floor
+        i = np.minimum(np.asarray(s).astype(np.intp), self._n_points - 2)  # s >= 0 (checked): trunc == floor
         t = s - i
         return self._coeff[i], t
 
     def __call__(self, x) -> np.ndarray:
-        c, t = self._locate(x)
+        x_arr = np.asarray(x, dtype=float)
+        if x_arr.ndim == 1 and x_arr.size <= FEW_POINTS:
+            return self._at_few(x_arr)
+        c, t = self._locate(x_arr)
         if self._interpolation == "cubic":
             return ((c[..., 3] * t + c[..., 2]) * t + c[..., 1]) * t + c[..., 0]
         return c[..., 1] * t + c[..., 0]
+
+    def _at_few(self, x: np.ndarray) -> np.ndarray:
+        """__call__ for a few points (the wheels, once per step) with Python floats: the same
+        IEEE operations in the same order as the array path, so the same values bit for bit
+        (tested), without numpy's per-call overhead."""
+        rows = self._coeff_rows
+        if rows is None:
+            rows = self._coeff_rows = self._coeff.tolist()
+        lo, hi, inv, last = self._x_min, self._x_max, self._inv_dx, self._n_points - 2
+        cubic = self._interpolation == "cubic"
+        out = []
+        for xv in x.tolist():
+            if not (lo <= xv <= hi):   # also NaN
+                self._check_range(x)
+            s = (xv - lo) * inv
+            i = int(s)
+            if i > last:
+                i = last
+            t = s - i
+            c = rows[i]
+            out.append((((c[3] * t + c[2]) * t + c[1]) * t + c[0]) if cubic else c[1] * t + c[0])
+        return np.array(out)
 
     def slope(self, x) -> np.ndarray:
         c, t = self._locate(x)

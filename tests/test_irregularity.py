@@ -314,3 +314,23 @@ def test_measured_from_arrays_validation():
         MeasuredProfile([0.0, 1.0], [0.0, np.nan])
     with pytest.raises(ValueError, match="same length"):
         MeasuredProfile([0.0, 1.0], [0.0])
+
+
+@pytest.mark.parametrize("interpolation", ["cubic", "linear"])
+def test_a_few_points_give_the_array_paths_values_bit_for_bit(interpolation):
+    """Up to FEW_POINTS positions are evaluated with Python floats; the values equal the
+    array path's (more points) bit for bit, the grid's last point included, and positions
+    outside the range are refused the same way."""
+    from fmu_contact.irregularity import FEW_POINTS
+
+    p = SyntheticProfile.fra(4, 0.0, 104.0, seed=3, realization=1, interpolation=interpolation)
+    rng = np.random.default_rng(5)
+    x = np.r_[0.0, 104.0, rng.uniform(0.0, 104.0, 40)]
+    many = p(x)                                   # the array path
+    assert x.size > FEW_POINTS
+    for k in range(0, x.size, FEW_POINTS):
+        few = x[k:k + FEW_POINTS]
+        assert np.array_equal(p(few), many[k:k + FEW_POINTS])
+    for bad in (np.array([1.0, 104.5]), np.array([np.nan])):
+        with pytest.raises(ValueError, match="outside the irregularity profile range"):
+            p(bad)

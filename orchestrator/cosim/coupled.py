@@ -163,7 +163,7 @@ class CoupledFmus:
         self.static_forces = np.zeros(n)
         self.speed = 0.0
         self.current: Interface | None = None
-        self._z0_last = None  # (profile, x_w, profile(x_w)) of the last read
+        self._z0_last = None  # (profile, x_w bytes, profile(x_w)) of the last read
         #: what the run should report about its FMUs (built from other sources than the checkout)
         self.warnings = [w for w in (staleness(vehicle_path), staleness(track_path)) if w]
         #: both FMUs offer the force-feedthrough extension and ramp their inputs
@@ -229,9 +229,9 @@ class CoupledFmus:
     def _irregularity(self, x_w: np.ndarray) -> np.ndarray:
         """profile(x_w) [m]; the last positions' values again when the wheels are where they
         were (a step repeated after a rollback ends at the same positions)."""
-        last = self._z0_last
-        if last is None or last[0] is not self.profile or not np.array_equal(last[1], x_w):
-            last = self._z0_last = (self.profile, x_w.copy(), self.profile(x_w))
+        last, key = self._z0_last, x_w.tobytes()
+        if last is None or last[0] is not self.profile or last[1] != key:
+            last = self._z0_last = (self.profile, key, self.profile(x_w))
         return last[2].copy()
 
     def forces(self, itf: Interface) -> np.ndarray:

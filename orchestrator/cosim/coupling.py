@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.cosim.hertz_newton import solve_hertz
 from orchestrator.cosim.coupled import CoupledFmus
 from orchestrator.cosim.fmu_io import parameter_values, read_description
 
@@ -221,7 +222,6 @@ class Feedthrough(CouplingScheme):
         super().start(sys, P0)
         self.stats.update(steps=0, newton_iterations=0, max_residual=0.0, not_converged=0, over_check=0)
         self.scale = float(np.max(sys.static_forces))
-        self.eye = np.eye(len(P0))
         sys.start_feedthrough(self.P)
 
     def warnings(self) -> list[str]:
@@ -239,16 +239,8 @@ class Feedthrough(CouplingScheme):
     def solve_contact(self, contact, delta_h, S, P_h, P_guess) -> tuple[np.ndarray, int, bool]:
         """P >= 0 with P = Hertz(delta_h - S (P - P_h)) by Newton (Jacobian I + diag(k_H) S),
         to a residual of newton_tol of the largest static load: (P, Newton steps, converged)."""
-        P = np.maximum(0.0, P_guess)
         b = delta_h + S @ P_h  # delta(P) = b - S P
-        eye, tol = self.eye, self.newton_tol * self.scale
-        for it in range(self.max_newton):
-            F, k = contact.force_and_stiffness(b - S @ P)
-            r = P - F
-            if np.abs(r).max() <= tol:
-                return P, it, True
-            P = np.maximum(0.0, P - np.linalg.solve(eye + k[:, None] * S, r))
-        return P, self.max_newton, False
+        return solve_hertz(contact.c_h, b, S, P_guess, self.newton_tol * self.scale, self.max_newton)
 
     def advance(self, sys):
         P_h = self.P

@@ -174,7 +174,8 @@ def ramped(sc: Scenario, base: Profile, x0: float) -> Profile:
 def _check_sane(itf, P, t, bound) -> None:
     # the usual case in one test: every value finite and the displacements within the bound
     # (NaN fails the comparisons, so it takes the per-quantity path below)
-    if np.isfinite(P).all() and np.abs(itf.z_w).max() <= bound and np.abs(itf.z_r).max() <= bound:
+    z = itf.z_w.tolist() + itf.z_r.tolist()   # a few wheels: Python floats
+    if math.isfinite(sum(P.tolist()) + sum(z)) and max(map(abs, z), default=0.0) <= bound:
         return
     for name, arr in (("contact force", P), ("wheel displacement", itf.z_w), ("rail displacement", itf.z_r)):
         bad = ~np.isfinite(arr)
