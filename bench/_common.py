@@ -10,6 +10,21 @@ from orchestrator.cosim.scenario import Scenario
 BUILD = Path("build")
 
 
+def wrap_method(owner, name: str, record, clock=time.perf_counter) -> None:
+    """Replace ``owner.name`` (a method or module function) by a wrapper that calls it and then
+    ``record(start, end)`` with ``clock()`` readings around the call (also when it raises)."""
+    fn = getattr(owner, name)
+
+    def wrapper(*args, **kwargs):
+        t = clock()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            record(t, clock())
+
+    setattr(owner, name, wrapper)
+
+
 def ensure_fmus(out: Path = BUILD) -> Path:
     if stale_fmus(out):
         build_all(out)

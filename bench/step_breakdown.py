@@ -11,7 +11,8 @@ timers, so the rows overlap; the wrappers add ≈ 1 µs per call):
 - ``master.*``: the coupling's Newton, the irregularity, the interface reads.
 
 Usage: python bench/step_breakdown.py [--n-sleepers N]
-Prints a table (µs per communication step) and a final JSON line.
+Prints a table (µs per communication step), how many feedthrough steps continued from the
+committed one without a restart (fmu_track/pending.py), and a final JSON line.
 """
 from __future__ import annotations
 
@@ -20,9 +21,8 @@ import collections
 import json
 import os
 import sys
-import time
 
-from _common import default_scenario, ensure_fmus, single_threaded_blas
+from _common import default_scenario, ensure_fmus, single_threaded_blas, wrap_method
 
 import fmu_track.alias_classes as alias
 import fmu_track.model as model
@@ -43,17 +43,11 @@ SLAVES = {
 
 
 def wrap(owner, name: str, label: str) -> None:
-    fn = getattr(owner, name)
+    def record(start: float, end: float) -> None:
+        ACC[label] += end - start
+        CALLS[label] += 1
 
-    def timed(*a, **k):
-        t = time.perf_counter()
-        try:
-            return fn(*a, **k)
-        finally:
-            ACC[label] += time.perf_counter() - t
-            CALLS[label] += 1
-
-    setattr(owner, name, timed)
+    wrap_method(owner, name, record)
 
 
 def _wrap_slaves(done: set) -> None:
@@ -96,20 +90,30 @@ def main(argv=None) -> dict:
         _wrap_slaves(done)
 
     fmu_io.FmuSlave.__init__ = init_and_wrap
+    continued = []   # per pending step: did it continue from the committed one (no restart)?
+    pending_init = pending.PendingStep.__init__
+
+    def init_and_count(self, *a, **k):
+        pending_init(self, *a, **k)
+        continued.append(self.continues)
+
+    pending.PendingStep.__init__ = init_and_count
     r = run(sc)
     s = r.summary
     n = max(1, s["communication_steps"])
     per_step = s["stepping_wall_time"] / n
     print(f"load average {os.getloadavg()[0]:.2f}; N = {s['effective']['track']['n_sleepers']}, "
           f"{s['scheme']} at {s['step']:g} s; the step loop {s['stepping_wall_time']:.3f} s over {n} steps "
-          f"= {per_step * 1e6:.0f} us per step (with the timers)")
+          f"= {per_step * 1e6:.0f} us per step (with the timers); {sum(continued)} of {len(continued)} "
+          f"feedthrough steps continued from the committed one (fmu_track/pending.py)")
     print(f"{'part':<42}{'calls/step':>11}{'us/call':>10}{'us/step':>10}")
     rows = []
     for label, total in sorted(ACC.items(), key=lambda kv: -kv[1]):
         rows.append({"part": label, "calls_per_step": CALLS[label] / n, "us_per_call": total / CALLS[label] * 1e6,
                      "us_per_step": total / n * 1e6})
         print(f"{label:<42}{CALLS[label] / n:>11.2f}{total / CALLS[label] * 1e6:>10.1f}{total / n * 1e6:>10.1f}")
-    out = {"bench": "step_breakdown", "us_per_step": per_step * 1e6, "rows": rows, "load_average": os.getloadavg()[0]}
+    out = {"bench": "step_breakdown", "us_per_step": per_step * 1e6, "rows": rows,
+           "continued_steps": sum(continued), "pending_steps": len(continued), "load_average": os.getloadavg()[0]}
     print(json.dumps(out))
     return out
 

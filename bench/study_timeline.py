@@ -29,6 +29,7 @@ if __name__ == "__main__":  # as `railtrack study` does, before its imports
 import orchestrator.experiments.study_run as study_run  # noqa: E402
 
 PHASES.append(("imports", 0.0, time.time() - T0))
+from _common import wrap_method  # noqa: E402  (after the imports' phase: bench helpers only)
 _run_case = study_run.run_case
 
 
@@ -41,16 +42,7 @@ def timed_case(task: dict) -> dict:
 
 
 def _timed(owner, name: str, label: str | None = None) -> None:
-    fn = getattr(owner, name)
-
-    def wrapper(*args, **kwargs):
-        t = time.time()
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            PHASES.append((label or name, t - T0, time.time() - T0))
-
-    setattr(owner, name, wrapper)
+    wrap_method(owner, name, lambda start, end: PHASES.append((label or name, start - T0, end - T0)), clock=time.time)
 
 
 def main(argv=None) -> dict:

@@ -468,12 +468,6 @@ class AliasStep:
         R, b = Z.shape[0], self.basis.b
         Z.reshape(R, 3, b)[...] += self._newmark[:, None] * a.reshape(R, 1, b)   # one broadcast
 
-    def with_end_acceleration(self, Z: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """A new end state: Z (R, 3b) with the end acceleration a added as in
-        :meth:`add_end_acceleration` (the same values; Z unchanged)."""
-        R, b = Z.shape[0], self.basis.b
-        return (Z.reshape(R, 3, b) + self._newmark[:, None] * a.reshape(R, 1, b)).reshape(R, 3 * b)
-
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """S^-1 rhs for rhs (R, b) in class coordinates."""
         return self.S.solve(rhs)

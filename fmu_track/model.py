@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from fmu_common.memory import available_memory, format_bytes
+from fmu_common.remembered import remembered
 from fmu_track.alias_classes import AliasBasis, AliasStep, alias_classes
 from fmu_track.constants import LAYER_KEYS, SLEEPER_SPACING
 
@@ -154,6 +155,7 @@ def param_names() -> list[str]:
 
 #: up to this many positions sine_modes factorises sin(k theta) (a few load points per call)
 FACTORED_SINES_MAX_POINTS = 16
+#: load positions this many ulp of the track length apart are the same point (TrackModel.position_tolerance)
 POSITION_ULPS = 64
 #: gravity outputs remembered per process (TrackModel.gravity_outputs): values only, by the
 #: parameters, loads and zone they were computed for
@@ -794,16 +796,11 @@ class TrackModel:
 
         Remembered per process by the parameters, loads and zone (:data:`_GRAVITY_OUTPUTS`):
         a study starts many runs of the same track under the same static loads, and the
-        envelope is most of a run's start (≈ 40 ms of ≈ 50 ms at 160 sleepers)."""
-        x, P, zone = (np.asarray(a, float if i < 2 else int).ravel() for i, a in enumerate((x, P, zone)))
+        envelope is most of a run's start (`python bench/track_start_cost.py`)."""
+        x, P = np.asarray(x, float).ravel(), np.asarray(P, float).ravel()
+        zone = np.asarray(zone, dtype=int).ravel()
         key = (self.p, x.tobytes(), P.tobytes(), zone.tobytes())
-        out = _GRAVITY_OUTPUTS.get(key)
-        if out is None:
-            out = self._gravity_outputs(x, P, zone)
-            if len(_GRAVITY_OUTPUTS) >= GRAVITY_OUTPUTS_KEPT:
-                _GRAVITY_OUTPUTS.clear()
-            _GRAVITY_OUTPUTS[key] = out
-        return dict(out)
+        return dict(remembered(_GRAVITY_OUTPUTS, key, lambda: self._gravity_outputs(x, P, zone), GRAVITY_OUTPUTS_KEPT))
 
     def _gravity_outputs(self, x, P, zone) -> dict:
         mid = self.zone_middle(zone)
@@ -1243,9 +1240,3 @@ class Envelope:
 
     def copy(self) -> "Envelope":
         return Envelope(self.max_disp.copy(), self.max_acc.copy(), self.max_ground)
-
-    def updated(self, disp: np.ndarray, acc: np.ndarray, ground: np.ndarray) -> "Envelope":
-        """A new envelope: this one updated with zone values (this one unchanged; the same
-        values as copy() then update_from(), without the copies)."""
-        return Envelope(np.maximum(self.max_disp, disp.max(axis=1)), np.maximum(self.max_acc, np.abs(acc).max(axis=1)),
-                        max(self.max_ground, float(ground.max())))

@@ -84,7 +84,6 @@ class PendingStep:
         step of fmu_track.alias_classes.AliasStep and its load response."""
         m, h = self.m, self.h
         basis, st = m.alias_basis(), m.alias_step(h)
-        self._step = st
         _, s0 = self._restart()
         Z1 = st.free_end(m.hat_of(s0))
         # a load outside the track must carry no force (checked at the commit): no column
@@ -122,7 +121,8 @@ class PendingStep:
         if self._eval is None or self._eval[0] != key:
             if self._affine is not None:
                 _, _, _, Z1, AG = self._affine
-                Z = self._step.with_end_acceleration(Z1, AG.reshape(-1, AG.shape[2]) @ P1)
+                Z = Z1.copy()
+                self.m.alias_step(self.h).add_end_acceleration(Z, AG.reshape(-1, AG.shape[2]) @ P1)
                 s1 = self.m.state_of_hat(Z)
                 f1 = self.m.load_vector(self.x1, P1)
             else:
@@ -139,7 +139,9 @@ class PendingStep:
             s1, _ = self.state_at(P1)
             if self._zone is None or self._zone[0] != key:  # the general path filled it
                 zvals, pvals = self.zone_fn(s1)
-                self._zone = (key, self.env0.updated(*zvals), pvals)
+                env = self.env0.copy()
+                env.update_from(*zvals)
+                self._zone = (key, env, pvals)
         return self._zone[1], self._zone[2]
 
     def commit(self, P1: np.ndarray, names=None) -> tuple[TrackState, np.ndarray, Envelope, tuple]:

@@ -9,6 +9,7 @@ from fmu_contact.contact import HertzContact, hertz_coefficient
 from orchestrator.cosim.hertz_newton import FEW_WHEELS, solve_hertz, solve_hertz_few, solve_hertz_numpy
 
 C_H = hertz_coefficient(0.46)
+CONTACT = HertzContact(C_H)
 TOL = 1e-13 * 5e4   # N: the feedthrough scheme's tolerance at a 50 kN wheel load
 
 
@@ -28,8 +29,8 @@ def test_the_few_wheel_path_equals_the_numpy_path_to_round_off(n):
     for trial in range(20):
         S, b, P_h = _problem(rng, n, separated=trial % 2)
         guess = P_h * (1 + 0.01 * rng.normal(size=n))
-        Pf, itf, okf = solve_hertz_few(C_H, b, S, guess, TOL, 30)
-        Pn, itn, okn = solve_hertz_numpy(C_H, b, S, guess, TOL, 30)
+        Pf, itf, okf = solve_hertz_few(CONTACT, b, S, guess, TOL, 30)
+        Pn, itn, okn = solve_hertz_numpy(CONTACT, b, S, guess, TOL, 30)
         assert okf and okn and abs(itf - itn) <= 1
         assert np.max(np.abs(Pf - Pn)) <= 1e-14 * 6e4
 
@@ -37,17 +38,16 @@ def test_the_few_wheel_path_equals_the_numpy_path_to_round_off(n):
 def test_the_solution_satisfies_the_contact_law():
     """P = C_H max(0, b - S P)^1.5 with P >= 0: the separated wheels carry no force."""
     rng = np.random.default_rng(7)
-    contact = HertzContact(C_H)
     for n in (2, 4, 8):   # 8: the numpy path
         S, b, P_h = _problem(rng, n, separated=1)
-        P, it, ok = solve_hertz(C_H, b, S, P_h, TOL, 30)
+        P, it, ok = solve_hertz(CONTACT, b, S, P_h, TOL, 30)
         assert ok and P[0] == 0.0 and np.all(P >= 0.0)
-        assert np.max(np.abs(P - contact.force_from_penetration(b - S @ P))) <= TOL
+        assert np.max(np.abs(P - CONTACT.force_from_penetration(b - S @ P))) <= TOL
 
 
 def test_a_nan_is_not_converged_on_either_path():
     S, b, P_h = _problem(np.random.default_rng(1), 4)
     b[2] = np.nan
     for solve in (solve_hertz_few, solve_hertz_numpy):
-        P, it, ok = solve(C_H, b, S, P_h, TOL, 5)
+        P, it, ok = solve(CONTACT, b, S, P_h, TOL, 5)
         assert not ok and it == 5

@@ -32,10 +32,18 @@ def _first_step(m, nsub=1):
     return PendingStep(m, s, f, Envelope(), X0, np.full(4, V), P0, H, nsub, _zone_fn(m))
 
 
-def test_the_position_tolerance_is_a_few_ulp_of_the_track_length():
-    m = TrackModel(TrackParameters(**TRACK))
-    assert m.position_tolerance == POSITION_ULPS * np.spacing(m.l)
-    assert 0.0 < m.position_tolerance < 1e-12
+def test_the_position_tolerance_covers_the_two_roundings_and_no_real_distance():
+    """The default pass's positions (104 m track, 25 m/s, h = 2e-3 s, the ALn 668's wheels):
+    x(t) + V h (the track) and x0 - a_j + V (t + h) (a master) differ by less than the
+    tolerance at every step, and the tolerance is far below a micrometre."""
+    m = TrackModel(TrackParameters(n_sleepers=160, n_modes_rail=48, n_modes_subballast=48))
+    h, a = 2e-3, np.array([0.0, 2.45, 15.94, 18.39])   # m: wheel offsets of the ALn 668
+    x0 = 5.0 + a[-1]
+    k = np.arange(1456)[:, None]
+    track = (x0 - a + V * (k * h)) + V * h
+    master = x0 - a + V * ((k + 1) * h)
+    gap = np.abs(track - master).max()
+    assert 0.0 < gap <= m.position_tolerance < 1e-12
 
 
 def test_positions_within_the_tolerance_are_the_step_end_positions_bit_for_bit():

@@ -240,7 +240,7 @@ class Feedthrough(CouplingScheme):
         """P >= 0 with P = Hertz(delta_h - S (P - P_h)) by Newton (Jacobian I + diag(k_H) S),
         to a residual of newton_tol of the largest static load: (P, Newton steps, converged)."""
         b = delta_h + S @ P_h  # delta(P) = b - S P
-        return solve_hertz(contact.c_h, b, S, P_guess, self.newton_tol * self.scale, self.max_newton)
+        return solve_hertz(contact, b, S, P_guess, self.newton_tol * self.scale, self.max_newton)
 
     def advance(self, sys):
         P_h = self.P

@@ -26,6 +26,8 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
+from fmu_common.remembered import remembered
+
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 #: messages kept per instance (the newest; a failing call reports those it logged)
 MESSAGES_KEPT = 50
@@ -203,13 +205,7 @@ def read_description(path: Path):
         raise FmuLoadError(f"FMU file {path} does not exist")
     st = path.stat()
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino)
-    md = _DESCRIPTIONS.get(key)
-    if md is None:
-        md = _read_description(path)
-        if len(_DESCRIPTIONS) >= _DESCRIPTIONS_MAX:
-            _DESCRIPTIONS.clear()
-        _DESCRIPTIONS[key] = md
-    return md
+    return remembered(_DESCRIPTIONS, key, lambda: _read_description(path), _DESCRIPTIONS_MAX)
 
 
 def _read_description(path: Path):

@@ -5,8 +5,9 @@ compliance S [m/N], n x n): residual r = P - Hertz(delta(P)), Jacobian I + diag(
 k = 3/2 C_H max(0, delta)^(1/2) [N/m], each iterate clipped to P >= 0; converged when
 max |r| <= tol [N].
 
-Two implementations of the same iteration: :func:`solve_hertz_numpy` for any n, and for the
-few wheels of a vehicle (n <= :data:`FEW_WHEELS`) :func:`solve_hertz_few` with Python floats
+Two implementations of the same iteration: :func:`solve_hertz_numpy` for any n (the contact
+law from ``HertzContact.force_and_stiffness``), and for the few wheels of a vehicle
+(n <= :data:`FEW_WHEELS`) :func:`solve_hertz_few`, the same law with Python floats
 (a 4 x 4 step costs a few microseconds there; numpy's per-call overhead is most of the cost
 of the array version at this size). They agree to round-off (tested): the products are
 summed in another order and the linear solve is Gaussian elimination with partial pivoting
@@ -18,38 +19,40 @@ import math
 
 import numpy as np
 
+from fmu_contact.contact import HertzContact
+
 #: largest wheel count solved with Python floats
 FEW_WHEELS = 6
 
 
-def solve_hertz(c_h: float, b: np.ndarray, S: np.ndarray, P: np.ndarray, tol: float,
+def solve_hertz(contact: HertzContact, b: np.ndarray, S: np.ndarray, P: np.ndarray, tol: float,
                 max_iter: int) -> tuple[np.ndarray, int, bool]:
     """(P, Newton steps, converged) from the start P (clipped to >= 0)."""
     if b.size <= FEW_WHEELS:
-        return solve_hertz_few(c_h, b, S, P, tol, max_iter)
-    return solve_hertz_numpy(c_h, b, S, P, tol, max_iter)
+        return solve_hertz_few(contact, b, S, P, tol, max_iter)
+    return solve_hertz_numpy(contact, b, S, P, tol, max_iter)
 
 
-def solve_hertz_numpy(c_h, b, S, P, tol, max_iter):
+def solve_hertz_numpy(contact: HertzContact, b, S, P, tol, max_iter):
     """The iteration on numpy arrays (any n)."""
     P = np.maximum(0.0, P)
     diag = np.eye(b.size, dtype=bool)
     for it in range(max_iter):
-        d = b - S @ P
-        np.maximum(d, 0.0, out=d)
-        root = np.sqrt(d)
-        r = P - c_h * d * root
+        F, k = contact.force_and_stiffness(b - S @ P)
+        r = P - F
         if np.abs(r).max() <= tol:
             return P, it, True
-        J = (1.5 * c_h) * root[:, None] * S
+        J = k[:, None] * S
         J[diag] += 1.0
         P = P - np.linalg.solve(J, r)
         np.maximum(P, 0.0, out=P)
     return P, max_iter, False
 
 
-def solve_hertz_few(c_h, b, S, P, tol, max_iter):
-    """The iteration with Python floats (for a few wheels)."""
+def solve_hertz_few(contact: HertzContact, b, S, P, tol, max_iter):
+    """The iteration with Python floats (for a few wheels): P = C_H d sqrt(d) and
+    k = 1.5 C_H sqrt(d) with d = max(0, delta), as HertzContact.force_and_stiffness."""
+    c_h = contact.c_h
     n = b.size
     rows = S.tolist()
     bl = b.tolist()

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from fmu_common.remembered import remembered
 from fmu_contact.contact import ContactMonitor, HertzContact, hertz_coefficient
 from orchestrator.cosim.coupled import CoupledFmus
 from orchestrator.cosim.coupling import scheme_for, shortest_wavelength
@@ -113,14 +114,9 @@ def make_profile(sc: Scenario, length: float) -> Profile:
                              f"the track needs [0, {length:g}] m")
         return prof
     key = (ir.track_class, ir.seed, ir.realization, ir.lambda_min, ir.lambda_max, ir.n_harmonics, float(length))
-    prof = _PROFILES.get(key)
-    if prof is None:
-        prof = SyntheticProfile.fra(ir.track_class, 0.0, length, seed=ir.seed, realization=ir.realization,
-                                    lambda_min=ir.lambda_min, lambda_max=ir.lambda_max, n_harmonics=ir.n_harmonics)
-        if len(_PROFILES) >= 16:
-            _PROFILES.clear()
-        _PROFILES[key] = prof
-    return prof
+    return remembered(_PROFILES, key, lambda: SyntheticProfile.fra(
+        ir.track_class, 0.0, length, seed=ir.seed, realization=ir.realization, lambda_min=ir.lambda_min,
+        lambda_max=ir.lambda_max, n_harmonics=ir.n_harmonics), 16)
 
 
 #: synthetic profiles made in this process, by their settings and the track length: a study
