@@ -13,6 +13,13 @@ communication step against the track length (a 1 km track included).
   solve, factorisations, constant outputs; the run's wall time minus its step loop) and the wall
   time per communication step (the summary's ``stepping_wall_time`` over its
   ``communication_steps``), with the growth exponent of the per-step cost.
+- ``floor``: the feedthrough step's FMI calls alone (``CoupledFmus.step_held`` and
+  ``set_end_forces``: two doSteps, four gets, three sets, with their channel sizes for the
+  four wheels) on two instances of a trivial pythonfmu FMU (fmu_common/railtrack_echo.py)
+  through the same master classes (fmu_io.FmuSlave), as many steps as the default pass: the
+  cost of the calls with no physics and no glue. ``(monolithic + floor) / monolithic`` is the
+  lowest ratio a co-simulation with pythonfmu FMUs could reach at this step; the run's own
+  FMI calls per step are checked against the nine replayed.
 
 Usage: python bench/bench_cosim_ratio.py [--repeat 3] [--lengths 160 640 1540] [--end-time 0.3] [--scheme NAME]
 Prints a table and a final JSON line.
@@ -24,12 +31,66 @@ import json
 import math
 import os
 import statistics
+import tempfile
+from pathlib import Path
 
+import numpy as np
 from _common import single_threaded_blas, Timer, default_scenario, ensure_fmus
+
+import fmu_common
+from fmu_common.build import build_fmu, package_dir
+from fmu_common.railtrack_echo import RailtrackEcho
+from orchestrator.cosim.fmu_io import FmuSlave
 
 from orchestrator.cosim.run import run
 from orchestrator.reference.from_scenario import headline, reference_problem, relative_errors
 from orchestrator.reference.monolithic import solve_fixed_step
+
+
+#: the feedthrough step's FMI calls (CoupledFmus.step_held, set_end_forces) for n = 4 wheels:
+#: (FMU, call, values); "vehicle" reads 3n + n^2 then 3n, "track" n + n^2 then 2n + 9 probes
+FEEDTHROUGH_CALLS = (("vehicle", "do_step", 0), ("track", "do_step", 0), ("vehicle", "get", 28),
+                     ("track", "set", 4), ("track", "get", 20), ("vehicle", "set", 4), ("track", "set", 4),
+                     ("vehicle", "get", 12), ("track", "get", 17))
+
+
+def fmi_floor(steps: int, h: float, repeat: int) -> float:
+    """Wall time [s] of ``steps`` communication steps of FEEDTHROUGH_CALLS on two instances
+    of the echo FMU (the minimum of ``repeat``)."""
+    n = max(k for _, _, k in FEEDTHROUGH_CALLS)
+    with tempfile.TemporaryDirectory() as d:
+        fmu = build_fmu(package_dir(fmu_common) / "railtrack_echo.py", Path(d) / "echo.fmu",
+                        [package_dir(fmu_common)], RailtrackEcho.variable_specs({"n": n}), {"n": n})
+        slaves = {role: FmuSlave(fmu, role) for role in ("vehicle", "track")}
+        for s in slaves.values():
+            s.fmu.setupExperiment(startTime=0.0)
+            s.fmu.enterInitializationMode()
+            s.fmu.exitInitializationMode()
+        calls = []
+        for role, call, k in FEEDTHROUGH_CALLS:
+            s = slaves[role]
+            if call == "do_step":
+                calls.append((s.do_step, None))
+            else:
+                ch = s.channel([f"{'u' if call == 'set' else 'y'}[{j}]" for j in range(1, k + 1)])
+                calls.append((s.set if call == "set" else s.get, ch))
+        vals = np.arange(4.0)
+        best, t = math.inf, 0.0
+        for _ in range(repeat):
+            with Timer() as tm:
+                for _ in range(steps):
+                    for fn, ch in calls:
+                        if ch is None:
+                            fn(t, h)
+                        elif fn.__name__ == "set":
+                            fn(ch, vals)
+                        else:
+                            fn(ch)
+                    t += h
+            best = min(best, tm.s)
+        for s in slaves.values():
+            s.close()
+    return best
 
 
 def main(argv=None) -> dict:
@@ -56,9 +117,20 @@ def main(argv=None) -> dict:
         mono.append(t.s)
     err = relative_errors(headline(r.summary), headline(m))
     ratio = statistics.median(co) / statistics.median(mono)
+    steps = int(r.summary["communication_steps"])
+    per_step_calls = float(r.summary["fmi_calls"].get("per_step", math.nan))
+    if args.scheme in (None, "auto", "feedthrough") and round(per_step_calls) != len(FEEDTHROUGH_CALLS):
+        raise SystemExit(f"the run made {per_step_calls:g} FMI calls per step; the floor replays "
+                         f"{len(FEEDTHROUGH_CALLS)} (update FEEDTHROUGH_CALLS)")
+    floor = fmi_floor(steps, h, args.repeat)
+    mono_s = statistics.median(mono)
     print(f"load average {os.getloadavg()[0]:.2f}; step {h:g} s; medians of {args.repeat}")
-    print(f"co-simulation {statistics.median(co):.2f} s, monolithic {statistics.median(mono):.2f} s: "
+    print(f"co-simulation {statistics.median(co):.2f} s, monolithic {mono_s:.2f} s: "
           f"ratio {ratio:.2f}; headline differences {', '.join(f'{k} {v:.1e}' for k, v in err.items())}")
+    print(f"floor: the {len(FEEDTHROUGH_CALLS)} FMI calls per step alone, on trivial pythonfmu FMUs, {steps} steps: "
+          f"{floor:.3f} s ({floor / steps * 1e6:.0f} us per step); (monolithic + floor) / monolithic = "
+          f"{(mono_s + floor) / mono_s:.2f}; the co-simulation's cost beyond the monolithic and the floor: "
+          f"{(statistics.median(co) - mono_s - floor) / steps * 1e6:.0f} us per step")
     rows = []
     print(f"{'N':>6}{'length [m]':>12}{'set-up [s]':>12}{'start [s]':>11}{'per step [ms]':>15}")
     for N in args.lengths:
@@ -76,7 +148,8 @@ def main(argv=None) -> dict:
         a, b = rows[0], rows[-1]
         expo = math.log(b["per_step"] / a["per_step"]) / math.log(b["N"] / a["N"])
         print(f"growth exponent of the cost per communication step, N = {a['N']} to {b['N']}: {expo:.2f}")
-    out = {"bench": "cosim_ratio", "co": co, "mono": mono, "ratio": ratio, "errors": err, "lengths": rows}
+    out = {"bench": "cosim_ratio", "co": co, "mono": mono, "ratio": ratio, "errors": err, "lengths": rows,
+           "floor": floor, "floor_ratio": (mono_s + floor) / mono_s, "steps": steps, "fmi_calls_per_step": per_step_calls}
     print(json.dumps(out))
     return out
 

@@ -18,8 +18,9 @@ class RailtrackEcho(SafeSlave):
     def on_initialize(self):
         self.check_parameters()
         self.n = sum(1 for s in self.specs if s.causality == "input")
+        self._pairs = [(f"y[{j}]", f"u[{j}]") for j in range(1, self.n + 1)]
 
     def on_step(self, t, h):
-        g = self.values["gain"]
-        for j in range(1, self.n + 1):
-            self.values[f"y[{j}]"] = g * self.values[f"u[{j}]"]
+        g, vals = self.values["gain"], self.values
+        for y, u in self._pairs:
+            vals[y] = g * vals[u]

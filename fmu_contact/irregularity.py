@@ -710,7 +710,8 @@ class RampedProfile(Profile):
 
     def __call__(self, x) -> np.ndarray:
         x = np.asarray(x, float)
-        if x.size and x.min() >= self.x_start + self.length:   # past the ramp: the weight is 1 exactly
+        end = self.x_start + self.length
+        if x.size and all(v >= end for v in x.ravel().tolist()):   # past the ramp: the weight is 1 exactly
             return self.base(x)
         return self._weight(self._s(x)) * self.base(x)
 

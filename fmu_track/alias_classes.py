@@ -433,22 +433,29 @@ class AliasStep:
 
     def free_end(self, Z0: np.ndarray) -> np.ndarray:
         """End state (R, 3b) of the step from Z0 with no end load (the loads' part is
-        :meth:`load_response`): from the Newmark predictors up, vp, a_free = S^-1 (-K up - C vp)."""
+        :meth:`load_response`): from the Newmark predictors up, vp, a_free = S^-1 (-K up - C vp).
+        (The predictors and the end state are formed in contiguous (R, b) arrays: operations on
+        the (R, b) views of the (R, 3b) state loop over rows of b values.)"""
         h = self.h
         R, b = Z0.shape[0], self.basis.b
-        Z3 = Z0.reshape(R, 3, b)
-        u, v, acc = Z3[:, 0], Z3[:, 1], Z3[:, 2]
-        p = np.empty((R, 2, b))                                        # up, vp
-        np.multiply(acc, 0.25 * h * h, out=p[:, 0])
-        p[:, 0] += u
-        p[:, 0] += h * v
-        np.multiply(acc, 0.5 * h, out=p[:, 1])
-        p[:, 1] += v
+        u, v, acc = Z0.reshape(R, 3, b).transpose(1, 0, 2)           # (R, b) views
+        up = acc * (0.25 * h * h)
+        up += u
+        up += h * v
+        vp = acc * (0.5 * h)
+        vp += v
+        p = np.empty((R, 2, b))                                        # [up | vp] per class
+        p[:, 0] = up
+        p[:, 1] = vp
         a = np.matmul(self.TB, p.reshape(R, 2 * b, 1))[:, :, 0]
         a += (self.S.Z @ (self.F @ p.reshape(-1))).reshape(R, b)        # a_free (R, b)
         out = np.empty((R, 3, b))
-        np.multiply(self._newmark[:2, None], a[:, None, :], out=out[:, :2])
-        out[:, :2] += p
+        u1 = self._newmark[0] * a
+        u1 += up
+        v1 = self._newmark[1] * a
+        v1 += vp
+        out[:, 0] = u1
+        out[:, 1] = v1
         out[:, 2] = a
         return out.reshape(R, 3 * b)
 

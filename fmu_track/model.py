@@ -450,11 +450,12 @@ class TrackModel:
         """Generalised force of point loads P_j [N] (downward) at x_j [m]."""
         f = np.zeros(self.n)
         P = np.asarray(P, float)
-        active = P != 0.0
-        if active.all():   # the usual case: every load carries force (no copies)
+        if 0.0 not in P.tolist():   # the usual case: every load carries force (no copies)
             f[self.sl_r] = P @ self._modes_cached(np.asarray(x, float))
-        elif active.any():
-            f[self.sl_r] = P[active] @ self._modes_cached(np.asarray(x, float)[active])
+        else:
+            active = P != 0.0
+            if active.any():
+                f[self.sl_r] = P[active] @ self._modes_cached(np.asarray(x, float)[active])
         return f
 
     def _modes_cached(self, x: np.ndarray) -> np.ndarray:

@@ -87,9 +87,11 @@ class PendingStep:
         _, s0 = self._restart()
         Z1 = st.free_end(m.hat_of(s0))
         # a load outside the track must carry no force (checked at the commit): no column
-        inside = self._inside()
         Y1 = m.rail_modes_at(self.x1, copy=False)
-        Ys = basis.rail_slots((Y1 if inside.all() else Y1 * inside[:, None]).T)   # (R, w_r, n_loads)
+        l = m.l
+        if not all(0.0 <= x <= l for x in self.x1.tolist()):   # (a few loads: Python floats)
+            Y1 = Y1 * self._inside()[:, None]
+        Ys = basis.rail_slots(Y1.T)   # (R, w_r, n_loads)
         AG = st.load_response(Ys)
         flat = Z1.reshape(-1)
         return flat[basis.rail_flat3[0]], flat[basis.rail_flat3[1]], basis.rail_modal(AG), Z1, AG

@@ -128,3 +128,23 @@ def test_track_fmu_outputs_do_not_depend_on_how_the_master_rounds_the_positions(
     assert rounded_apart > 0   # the two roundings do differ
     assert np.array_equal(own, master)
     assert not np.array_equal(own, moved)
+
+
+def test_a_load_leaving_the_track_without_force_adds_nothing_to_the_step():
+    """The affine map of a step whose last load ends past the track (x1 > l, no force there)
+    equals that of the same step without the load (three loads): the same end state and rail
+    outputs at the other loads; a non-zero force there is refused at the commit."""
+    m = TrackModel(TrackParameters(**TRACK))
+    x = np.array([8.0, 9.6, 10.1, m.l - 0.5 * V * H])   # the last load leaves within the step
+    P = np.array([45e3, 44e3, 46e3, 0.0])
+    f = m.load_vector(x, P)
+    s = m.static_state(f)
+    four = PendingStep(m, s, f, Envelope(), x, np.full(4, V), P, H, 1, _zone_fn(m))
+    three = PendingStep(m, s, f, Envelope(), x[:3], np.full(3, V), P[:3], H, 1, _zone_fn(m))
+    assert four.x1[3] > m.l
+    s4, _ = four.state_at(P)
+    s3, _ = three.state_at(P[:3])
+    np.testing.assert_allclose(s4.u, s3.u, rtol=0, atol=1e-12 * np.abs(s3.u).max())
+    assert four.compliance(m.rail_modes_at(four.x1[:3]))[:, 3].tolist() == [0.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match="outside the track"):
+        four.commit(np.array([45e3, 44e3, 46e3, 1.0]))

@@ -297,3 +297,28 @@ def test_factorised_load_point_modes_equal_the_direct_sines():
     many = np.linspace(0.0, l, FACTORED_SINES_MAX_POINTS + 1)
     np.testing.assert_allclose(sine_modes(many, K, m_r, l)[:x.size], sine_modes(many[:x.size], K, m_r, l),
                                rtol=0, atol=1e-12 * math.sqrt(2.0 / (m_r * l)))
+
+
+def test_check_finite_names_a_non_finite_state_and_accepts_huge_finite_ones():
+    """A NaN or inf anywhere in the state (in class coordinates or physical) is refused; a
+    finite state of huge values is accepted."""
+    m = TrackModel(TrackParameters(n_sleepers=12, n_modes_rail=24, n_modes_subballast=24))
+    s = m.static_state(m.load_vector([3.0], [45e3]))
+    hat = m.alias_basis().to_hat(s.u, s.v, s.a)
+    m.check_finite(m.state_of_hat(hat))
+    huge = np.full_like(hat, 1e308)
+    m.check_finite(m.state_of_hat(huge))
+    for bad in (math.nan, math.inf, -math.inf):
+        h2 = hat.copy()
+        h2.flat[7] = bad
+        with pytest.raises(ValueError, match="non-finite"):
+            m.check_finite(m.state_of_hat(h2))
+    from fmu_track.model import TrackState
+    a = s.a.copy()
+    a[5] = math.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        m.check_finite(TrackState(s.u.copy(), s.v.copy(), a))
+    u = s.u.copy()
+    u[3] = math.inf
+    with pytest.raises(ValueError, match="non-finite"):
+        m.check_finite(TrackState(u, s.v.copy(), s.a.copy()))
