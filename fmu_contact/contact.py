@@ -67,6 +67,8 @@ def hertz_coefficient(wheel_radius: float) -> float:
 
 
 def _empty_like_broadcast(*arrays: np.ndarray) -> np.ndarray:
+    if len(arrays) == 1:   # (np.broadcast_shapes costs microseconds)
+        return np.empty(np.shape(arrays[0]), dtype=float)
     return np.empty(np.broadcast_shapes(*(np.shape(a) for a in arrays)), dtype=float)
 
 

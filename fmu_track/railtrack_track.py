@@ -108,11 +108,11 @@ class RailtrackTrack(SafeSlave):
         current load[j].x; load[j].slope too when ``with_slope`` (else marked stale)."""
         if self.model is None:
             return
-        x = np.array([self.values[n] for n in self._x_names])
-        x = x + np.array([self.values[n] for n in self._V_names]) * (self.time - self._t_x)
-        m = self.model
+        m, vals, t, l = self.model, self.values, self.time, self.model.l
+        # x + V (t - t_x) with Python floats (the same operations as on arrays, a few loads);
         # outputs at positions outside the track are those of the rail's simple supports (0)
-        xc = np.minimum(np.maximum(x, 0.0), m.l)
+        xc = np.array([min(max(vals[xn] + vals[vn] * (t - tx), 0.0), l)
+                       for xn, vn, tx in zip(self._x_names, self._V_names, self._t_x.tolist())])
         if self._pending is not None:  # the end positions of the pending step, bit for bit
             xc = self._pending.snapped(xc)
         key = xc.tobytes()
@@ -120,7 +120,6 @@ class RailtrackTrack(SafeSlave):
             self._Y, self._Y_slope, self._Y_key = m.rail_modes_at(xc, copy=False), None, key
         n = self.n_loads
         Y = self._Y
-        vals = self.values
         if self._pending is None:
             u_r, v_r = m.rail_modal(self.state)
             zr, vr = Y @ u_r, Y @ v_r

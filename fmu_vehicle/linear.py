@@ -61,6 +61,8 @@ class LinearVehicle:
         self.wheel_offsets = np.array(wheel_offsets, dtype=float)
         self.dof_names = tuple(dof_names)
         n = self.n_dof
+        #: the wheels' displacements then velocities in a state x = [q, q'] (an index array)
+        self.wheel_state_index = np.concatenate([self.wheel_index, n + self.wheel_index])
         for name, arr in (("mass", self.mass), ("damping", self.damping), ("stiffness", self.stiffness)):
             if arr.shape != (n, n):
                 raise ValueError(f"{name} matrix has shape {arr.shape}, expected ({n}, {n})")

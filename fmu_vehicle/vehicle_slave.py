@@ -275,8 +275,7 @@ class VehicleSlave(SafeSlave):
             self.values.update(wheel_outputs(model, self._static_forces, q, v, float(p["x0"]), float(p["speed"]),
                                              self.time - self.start_time))
         else:  # the same instant: positions and static forces are written already
-            wd = model.wheel_index
-            self.values.update(zip(self._qv_names, np.concatenate([q[wd], v[wd]]).tolist()))
+            self.values.update(zip(self._qv_names, x[model.wheel_state_index].tolist()))
         if diagnostics:
             self.values.update(self.diagnostics(model, p, q, v, model.accelerations(q, v, P1)))
         self._shown_key = (key, diagnostics)

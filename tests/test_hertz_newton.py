@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from fmu_contact.contact import HertzContact, hertz_coefficient
-from orchestrator.cosim.hertz_newton import FEW_WHEELS, solve_hertz, solve_hertz_few, solve_hertz_numpy
+from orchestrator.cosim.hertz_newton import (FEW_WHEELS, max_hertz_residual, solve_hertz, solve_hertz_few,
+                                             solve_hertz_numpy)
 
 C_H = hertz_coefficient(0.46)
 CONTACT = HertzContact(C_H)
@@ -51,3 +52,17 @@ def test_a_nan_is_not_converged_on_either_path():
     for solve in (solve_hertz_few, solve_hertz_numpy):
         P, it, ok = solve(CONTACT, b, S, P_h, TOL, 5)
         assert not ok and it == 5
+
+
+@pytest.mark.parametrize("n", [1, 4, FEW_WHEELS, FEW_WHEELS + 3])
+def test_the_residual_is_the_contact_law_s_largest_miss(n):
+    """max |P - C_H max(0, delta)^1.5| on both paths (numpy's power as the oracle); a NaN is
+    reported, not hidden behind a larger finite term."""
+    rng = np.random.default_rng(11 + n)
+    delta = rng.uniform(-1e-5, 1e-4, n)
+    P = CONTACT.force_from_penetration(delta) + rng.normal(size=n) * 1e-3
+    ref = float(np.max(np.abs(P - C_H * np.maximum(delta, 0.0) ** 1.5)))
+    assert abs(max_hertz_residual(CONTACT, P, delta) - ref) <= 1e-12 * 6e4
+    P[n // 2] = np.nan
+    P[-1] += 1e3
+    assert np.isnan(max_hertz_residual(CONTACT, P, delta))

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.cosim.hertz_newton import solve_hertz
+from orchestrator.cosim.hertz_newton import max_hertz_residual, solve_hertz
 from orchestrator.cosim.coupled import CoupledFmus
 from orchestrator.cosim.fmu_io import parameter_values, read_description
 
@@ -248,7 +248,7 @@ class Feedthrough(CouplingScheme):
         guess = 2.0 * self.P - self.P_prev
         P, it, ok = self.solve_contact(sys.contact, delta_h, S, P_h, guess)
         itf = sys.set_end_forces(P)
-        res = float(np.max(np.abs(P - sys.contact.force_from_penetration(itf.delta)))) / self.scale
+        res = max_hertz_residual(sys.contact, P, itf.delta) / self.scale
         st = self.stats
         st["fmu_steps"] += 1
         st["steps"] += 1

@@ -33,6 +33,24 @@ def solve_hertz(contact: HertzContact, b: np.ndarray, S: np.ndarray, P: np.ndarr
     return solve_hertz_numpy(contact, b, S, P, tol, max_iter)
 
 
+def max_hertz_residual(contact: HertzContact, P: np.ndarray, delta: np.ndarray) -> float:
+    """max_j |P_j - C_H max(0, delta_j)^(3/2)| [N] for forces P [N] and compressions delta
+    [m] (NaN when a term is NaN); with Python floats for a few wheels (the law as in
+    :func:`solve_hertz_few`)."""
+    if delta.size > FEW_WHEELS:
+        return float(np.max(np.abs(P - contact.force_from_penetration(delta))))
+    c_h, worst = contact.c_h, 0.0
+    for p, d in zip(P.tolist(), delta.tolist()):
+        if d < 0.0:
+            d = 0.0
+        r = abs(p - c_h * d * math.sqrt(d))
+        if r != r:
+            return r
+        if r > worst:
+            worst = r
+    return worst
+
+
 def solve_hertz_numpy(contact: HertzContact, b, S, P, tol, max_iter):
     """The iteration on numpy arrays (any n)."""
     P = np.maximum(0.0, P)
