@@ -40,24 +40,28 @@ from _common import single_threaded_blas, Timer, default_scenario, ensure_fmus
 import fmu_common
 from fmu_common.build import build_fmu, package_dir
 from fmu_common.railtrack_echo import RailtrackEcho
+from orchestrator.cosim.coupled import TRACK_PROBES
 from orchestrator.cosim.fmu_io import FmuSlave
-
 from orchestrator.cosim.run import run
 from orchestrator.reference.from_scenario import headline, reference_problem, relative_errors
 from orchestrator.reference.monolithic import solve_fixed_step
 
 
-#: the feedthrough step's FMI calls (CoupledFmus.step_held, set_end_forces) for n = 4 wheels:
-#: (FMU, call, values); "vehicle" reads 3n + n^2 then 3n, "track" n + n^2 then 2n + 9 probes
-FEEDTHROUGH_CALLS = (("vehicle", "do_step", 0), ("track", "do_step", 0), ("vehicle", "get", 28),
-                     ("track", "set", 4), ("track", "get", 20), ("vehicle", "set", 4), ("track", "set", 4),
-                     ("vehicle", "get", 12), ("track", "get", 17))
+def feedthrough_calls(n: int) -> tuple:
+    """The feedthrough step's FMI calls (CoupledFmus.step_held, set_end_forces) for n wheels:
+    (FMU, call, values read or set): the vehicle's wheel outputs and compliances, then its wheel
+    outputs; the track's load-point displacements and compliances, then its displacements,
+    velocities and probes."""
+    wheel, probes = 3 * n, len(TRACK_PROBES)
+    return (("vehicle", "do_step", 0), ("track", "do_step", 0), ("vehicle", "get", wheel + n * n),
+            ("track", "set", n), ("track", "get", n + n * n), ("vehicle", "set", n), ("track", "set", n),
+            ("vehicle", "get", wheel), ("track", "get", 2 * n + probes))
 
 
-def fmi_floor(steps: int, h: float, repeat: int) -> float:
-    """Wall time [s] of ``steps`` communication steps of FEEDTHROUGH_CALLS on two instances
-    of the echo FMU (the minimum of ``repeat``)."""
-    n = max(k for _, _, k in FEEDTHROUGH_CALLS)
+def fmi_floor(calls: tuple, steps: int, h: float, repeat: int) -> float:
+    """Wall time [s] of ``steps`` communication steps of ``calls`` (:func:`feedthrough_calls`)
+    on two instances of the echo FMU (the minimum of ``repeat``)."""
+    n = max(k for _, _, k in calls)
     with tempfile.TemporaryDirectory() as d:
         fmu = build_fmu(package_dir(fmu_common) / "railtrack_echo.py", Path(d) / "echo.fmu",
                         [package_dir(fmu_common)], RailtrackEcho.variable_specs({"n": n}), {"n": n})
@@ -66,23 +70,20 @@ def fmi_floor(steps: int, h: float, repeat: int) -> float:
             s.fmu.setupExperiment(startTime=0.0)
             s.fmu.enterInitializationMode()
             s.fmu.exitInitializationMode()
-        calls = []
-        for role, call, k in FEEDTHROUGH_CALLS:
+        plan = []
+        for role, call, k in calls:
             s = slaves[role]
-            if call == "do_step":
-                calls.append((s.do_step, None))
-            else:
-                ch = s.channel([f"{'u' if call == 'set' else 'y'}[{j}]" for j in range(1, k + 1)])
-                calls.append((s.set if call == "set" else s.get, ch))
-        vals = np.arange(4.0)
+            ch = None if call == "do_step" else s.channel([f"{'u' if call == 'set' else 'y'}[{j}]"
+                                                            for j in range(1, k + 1)])
+            plan.append((call, getattr(s, call), ch, None if call != "set" else np.arange(float(k))))
         best, t = math.inf, 0.0
         for _ in range(repeat):
             with Timer() as tm:
                 for _ in range(steps):
-                    for fn, ch in calls:
-                        if ch is None:
+                    for call, fn, ch, vals in plan:
+                        if call == "do_step":
                             fn(t, h)
-                        elif fn.__name__ == "set":
+                        elif call == "set":
                             fn(ch, vals)
                         else:
                             fn(ch)
@@ -119,15 +120,16 @@ def main(argv=None) -> dict:
     ratio = statistics.median(co) / statistics.median(mono)
     steps = int(r.summary["communication_steps"])
     per_step_calls = float(r.summary["fmi_calls"].get("per_step", math.nan))
-    if args.scheme in (None, "auto", "feedthrough") and round(per_step_calls) != len(FEEDTHROUGH_CALLS):
+    calls = feedthrough_calls(len(r.summary["static_forces"]))
+    if args.scheme in (None, "auto", "feedthrough") and round(per_step_calls) != len(calls):
         raise SystemExit(f"the run made {per_step_calls:g} FMI calls per step; the floor replays "
-                         f"{len(FEEDTHROUGH_CALLS)} (update FEEDTHROUGH_CALLS)")
-    floor = fmi_floor(steps, h, args.repeat)
+                         f"{len(calls)} (update feedthrough_calls)")
+    floor = fmi_floor(calls, steps, h, args.repeat)
     mono_s = statistics.median(mono)
     print(f"load average {os.getloadavg()[0]:.2f}; step {h:g} s; medians of {args.repeat}")
     print(f"co-simulation {statistics.median(co):.2f} s, monolithic {mono_s:.2f} s: "
           f"ratio {ratio:.2f}; headline differences {', '.join(f'{k} {v:.1e}' for k, v in err.items())}")
-    print(f"floor: the {len(FEEDTHROUGH_CALLS)} FMI calls per step alone, on trivial pythonfmu FMUs, {steps} steps: "
+    print(f"floor: the {len(calls)} FMI calls per step alone, on trivial pythonfmu FMUs, {steps} steps: "
           f"{floor:.3f} s ({floor / steps * 1e6:.0f} us per step); (monolithic + floor) / monolithic = "
           f"{(mono_s + floor) / mono_s:.2f}; the co-simulation's cost beyond the monolithic and the floor: "
           f"{(statistics.median(co) - mono_s - floor) / steps * 1e6:.0f} us per step")

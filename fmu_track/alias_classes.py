@@ -22,13 +22,14 @@ S^-1 = B^-1 - Z M2 Z' (Woodbury: Z = B^-1 U, M2 = w (I + w U'Z)^-1).
 
 A state is an array (R, 3b): per row [displacements | velocities | accelerations] of one
 class (rows N.. hold the modes without class; unused slots are zero). The Newmark
-average-acceleration step from Z0 with the end load f is exactly affine: the end acceleration
+average-acceleration step from Z0 with the end load f is exactly affine: with the predictors
+p = [u + h v + h^2/4 a | v + h/2 a] (R, 2b) of Z0 = [u | v | a], the end acceleration
 
-    a1 = T_B Z0 + Z (F Z0) + S^-1 f
+    a1 = T_B p + Z (F p) + S^-1 f
 
-with T_B = B^-1 R_B block diagonal (R, b, 3b) (R_B: the blocks of -[K, h K + C, h^2/4 K +
-h/2 C]), F (2, R 3b) two functionals, and u1, v1 from the Newmark predictor: O(N b^2) per step
-instead of the dense condensed solve's O(N^2). The same discrete equations as TrackModel.step (equal to
+with T_B = B^-1 R_B block diagonal (R, b, 2b) (R_B: the blocks of -[K, C]), F (2, R 2b) two
+functionals, and u1 = u_p + h^2/4 a1, v1 = v_p + h/2 a1: O(N b^2) per step instead of the
+dense condensed solve's O(N^2). The same discrete equations as TrackModel.step (equal to
 round-off, tests/test_alias_classes.py). Physics only (no FMI import).
 """
 from __future__ import annotations
@@ -100,7 +101,7 @@ class AliasBasis:
         self.m, self.N, self.asphalt = m, N, m.asphalt
         i = np.arange(N) + 0.5
         sines = np.sin(np.outer(i, np.arange(1, N + 1)) * (math.pi / N))     # sin(c pi (i - 1/2)/N)
-        norms = np.sqrt((sines * sines).sum(axis=0))
+        self.norms = norms = np.sqrt((sines * sines).sum(axis=0))            # ||sin(c pi (i - 1/2)/N)||
         self.Q = sines / norms                                               # orthonormal (N x N)
         self.lam = 2.0 - 2.0 * np.cos(np.arange(1, N + 1) * (math.pi / N))
         self.rail = _Slots(m.K, N, math.sqrt(2.0 / (p.m_r * m.l)) * norms)
@@ -338,9 +339,7 @@ class AliasBasis:
             zone = np.asarray(zone)
             if N >= ZONE_FFT_MIN_SLEEPERS:   # Q X by one FFT of length 2N per column (below)
                 c = np.arange(1, N + 1)
-                i = np.arange(N) + 0.5
-                norms = np.sqrt((np.sin(np.outer(i, c) * (math.pi / N)) ** 2).sum(axis=0))
-                ops = (None, zone, np.exp(-0.5j * math.pi * c / N) / norms)
+                ops = (None, zone, np.exp(-0.5j * math.pi * c / N) / self.norms)
             else:   # Q[zone]' (N, nz): the class values X (m, N) times it give (m, nz)
                 ops = (np.ascontiguousarray(self.Q[zone].T), zone, None)
             self._zone = {key: ops}

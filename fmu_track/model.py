@@ -1011,14 +1011,12 @@ class _Condensed:
         e_3 = al * m.c3 + be * m.k3
         e_g = al * p.C_g + be * p.K_g
         diag = c_m * m.mass + al * m.dc + be * m.dk
-        self.Sinv_r, P_r = _modal_block(m.phi_op, diag[m.sl_r], e_p)
-        self.P_r, self.P_3 = P_r, None        # Phi S_rr^-1 Phi' (N x N), and Psi S_33^-1 Psi'
+        self.Sinv_r, P_r = _modal_block(m.phi_op, diag[m.sl_r], e_p)   # P_r = Phi S_rr^-1 Phi' (N x N)
         T = np.diag(np.full(N, c_m * p.M_s + e_p + e_b)) - e_p * e_p * P_r
         L = np.diag(np.r_[1.0, np.full(N - 2, 2.0), 1.0]) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1)
         B = np.diag(np.full(N, c_m * p.M_b + e_b + e_3)) + e_w * L
         if m.asphalt:
-            self.Sinv_3, P_3 = _modal_block(m.psi_op, diag[m.sl_3], e_3 + e_g)
-            self.P_3 = P_3
+            self.Sinv_3, P_3 = _modal_block(m.psi_op, diag[m.sl_3], e_3 + e_g)   # Psi S_33^-1 Psi'
             B -= e_3 * e_3 * P_3
         else:
             self.Sinv_3 = None

@@ -1,6 +1,7 @@
 """Result of a run: time series (structured array, `time` first), summary, files and plots."""
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -17,16 +18,18 @@ from orchestrator.cosim.coupled import TRACK_LAYERS as LAYERS  # noqa: E402
 def versions() -> dict:
     """Installed versions of this package and its core dependencies (None: not installed);
     looked up once per process."""
-    if not _VERSIONS:
-        for pkg in ("railtrack-cosim", "numpy", "scipy", "fmpy", "pythonfmu", "matplotlib"):
-            try:
-                _VERSIONS[pkg] = metadata.version(pkg)
-            except metadata.PackageNotFoundError:
-                _VERSIONS[pkg] = None
-    return dict(_VERSIONS)
+    return dict(_versions())
 
 
-_VERSIONS: dict = {}
+@functools.cache
+def _versions() -> tuple:
+    out = []
+    for pkg in ("railtrack-cosim", "numpy", "scipy", "fmpy", "pythonfmu", "matplotlib"):
+        try:
+            out.append((pkg, metadata.version(pkg)))
+        except metadata.PackageNotFoundError:
+            out.append((pkg, None))
+    return tuple(out)
 
 
 def _wheel_fields(series, prefix):

@@ -116,12 +116,13 @@ def make_profile(sc: Scenario, length: float) -> Profile:
     key = (ir.track_class, ir.seed, ir.realization, ir.lambda_min, ir.lambda_max, ir.n_harmonics, float(length))
     return remembered(_PROFILES, key, lambda: SyntheticProfile.fra(
         ir.track_class, 0.0, length, seed=ir.seed, realization=ir.realization, lambda_min=ir.lambda_min,
-        lambda_max=ir.lambda_max, n_harmonics=ir.n_harmonics), 16)
+        lambda_max=ir.lambda_max, n_harmonics=ir.n_harmonics), PROFILES_KEPT)
 
 
 #: synthetic profiles made in this process, by their settings and the track length: a study
 #: worker crosses every case over the same realisations (a profile is never modified)
 _PROFILES: dict = {}
+PROFILES_KEPT = 16
 
 
 def _with_internal_step(sc: Scenario, params: dict, h: float, fmu=None) -> dict:
