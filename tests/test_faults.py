@@ -96,10 +96,16 @@ def test_results_are_whole_or_absent_reruns_need_overwrite_and_a_kill_leaves_the
     assert len(again.stderr.strip().splitlines()) == 1
     # kill -9 mid-run with --overwrite: the old run stays whole, nothing half-written beside it
     (out / "stale.png").write_bytes(b"x")
+    # 1e5 steps of 2e-6 s (tens of seconds): killed while it runs, after it made its staging folder
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", "--config", sc, "--out", out,
-                             "--overwrite", "--step", "2e-5", "--quiet"], cwd=ROOT,
+                             "--overwrite", "--step", "2e-6", "--quiet"], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(4.0)
+    staging = tmp_path / f".run.partial-{proc.pid}"
+    deadline = time.monotonic() + 60.0
+    while not staging.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)   # into the run
+    assert proc.poll() is None, "the run to be killed ended before the kill"
     proc.kill()
     proc.wait(timeout=60)
     assert _summary(out) == before and (out / "stale.png").exists()
