@@ -1,6 +1,7 @@
 """Bad input to the orchestrator: clear errors before any simulation step."""
 import zipfile
 
+import numpy as np
 import pytest
 
 from orchestrator.cosim.coupled import CoupledFmus
@@ -193,3 +194,32 @@ def test_synthetic_profiles_are_made_once_per_setting_and_length():
     assert not np.allclose(other(x), prof(x)) and longer is not prof and longer.x_max == 110.0
     with pytest.raises(ValueError):
         prof._grid_z[0] = 1.0
+
+
+@pytest.mark.fmu
+def test_the_step_calls_report_a_failing_call_with_the_fmus_message(fmu_dir):
+    """The per-step calls (FmuSlave.get/set/do_step: the ctypes functions without fmpy's
+    wrapper) count each call and raise FmuCallError with the FMU's own message: a doStep at
+    the wrong time, a non-finite input; a call that succeeds after them still works."""
+    from orchestrator.cosim.fmu_io import FmuCallError, FmuSlave
+
+    s = FmuSlave(fmu_dir / "vehicle_aln668.fmu", "vehicle")
+    try:
+        s.fmu.setupExperiment(startTime=0.0)
+        s.fmu.enterInitializationMode()
+        s.fmu.exitInitializationMode()
+        ch = s.channel(["wheel[1].force"])
+        before = s.fmu.calls
+        s.do_step(0.0, 1e-3)
+        with pytest.raises(FmuCallError) as info:
+            s.do_step(0.0, 1e-3)
+        assert str(info.value).startswith("vehicle: fmi2DoStep failed with status 3 (error): ")
+        assert "does not match the FMU time" in str(info.value)
+        with pytest.raises(FmuCallError) as info:
+            s.set(ch, [float("nan")])
+        assert info.value.function == "fmi2SetReal" and "wheel[1].force" in str(info.value)
+        assert s.fmu.calls == before + 3
+        s.do_step(1e-3, 1e-3)
+        assert np.isfinite(s.get(s.channel(["wheel[1].displacement"]))).all()
+    finally:
+        s.close()

@@ -2,7 +2,9 @@
 
 ``FmuSlave`` wraps fmpy's low-level ``FMU2Slave``: value references are resolved once by
 variable name, and each batch of variables (a ``Channel``) keeps a pre-allocated ctypes
-array so a co-simulation step costs one fmi2GetReal/fmi2SetReal call per batch.
+array so a co-simulation step costs one fmi2GetReal/fmi2SetReal call per batch. The calls of
+every step go through the FMI functions' ctypes pointers (``FMU2LoggingSlave.direct``): the
+same call, count and status check as fmpy's ``_call``, without its two wrapper frames.
 """
 from __future__ import annotations
 
@@ -85,9 +87,33 @@ class FMU2LoggingSlave(FMU2Slave):
         try:
             return super()._call(fname, *args)
         except FMICallException as exc:
-            msgs = [m for s, st, m in self.log if s > start and st >= 2] or \
-                   [m for s, st, m in self.log if s > start]
-            raise FmuCallError(exc.function, exc.status, self.instanceName, msgs) from None
+            raise self.call_error(exc.function, exc.status, start) from None
+
+    def call_error(self, fname: str, status: int, start: int) -> FmuCallError:
+        """The FmuCallError of a call to ``fname`` that returned ``status``, with the messages
+        logged after the log's sequence number ``start`` (errors first, else all)."""
+        msgs = [m for s, st, m in self.log if s > start and st >= 2] or \
+               [m for s, st, m in self.log if s > start]
+        return FmuCallError(fname, status, self.instanceName, msgs)
+
+    def direct(self, fname: str):
+        """A function ``f(*args)`` calling the FMI function ``fname`` through its ctypes
+        pointer as :meth:`_call` does (counted, FmuCallError above fmi2Warning) without fmpy's
+        wrapper frames: the calls of every communication step. With an FMI call logger set,
+        fmpy's path (which logs each call)."""
+        fn = self._functions.get(fname)
+        if self.fmiCallLogger is not None or fn is None:   # (a function the FMU lacks: fmpy's error)
+            return lambda *args: self._call(fname, *args)
+
+        def call(*args):
+            self.calls += 1
+            start = self._seq
+            status = fn(*args)
+            if status > 1:   # fmi2Warning: the values are valid
+                raise self.call_error(fname, status, start)
+            return status
+
+        return call
 
 
 @dataclass
@@ -257,6 +283,10 @@ class FmuSlave:
                 said = " | ".join(m for _, _, m in self.fmu.log) or "the FMU logged no message"
                 raise FmuLoadError(f"{self.path}: fmi2Instantiate failed: {said}") from exc
             instantiated = True
+            # the calls of every communication step, without fmpy's wrapper frames
+            self._get_real, self._set_real, self._do_step, self._set_derivatives = (
+                self.fmu.direct(f) for f in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep",
+                                             "fmi2SetRealInputDerivatives"))
         finally:
             if not instantiated:  # the extracted copy goes on every path
                 shutil.rmtree(self.unzip_dir, ignore_errors=True)
@@ -281,12 +311,12 @@ class FmuSlave:
     # ------------------------------------------------------------------ values
     def get(self, ch: Channel) -> np.ndarray:
         """Current values of the channel (a fresh copy) [units of the variables]."""
-        self.fmu.fmi2GetReal(self.fmu.component, ch.vrs, ch.n, ch.buf)
+        self._get_real(self.fmu.component, ch.vrs, ch.n, ch.buf)
         return ch.view.copy()
 
     def set(self, ch: Channel, values) -> None:
         ch.view[:] = values
-        self.fmu.fmi2SetReal(self.fmu.component, ch.vrs, ch.n, ch.buf)
+        self._set_real(self.fmu.component, ch.vrs, ch.n, ch.buf)
 
     @property
     def can_interpolate_inputs(self) -> bool:
@@ -298,7 +328,7 @@ class FmuSlave:
         if ch.orders is None:
             ch.orders = (ctypes.c_int * ch.n)(*([1] * ch.n))
         ch.view[:] = values
-        self.fmu.fmi2SetRealInputDerivatives(self.fmu.component, ch.vrs, ch.n, ch.orders, ch.buf)
+        self._set_derivatives(self.fmu.component, ch.vrs, ch.n, ch.orders, ch.buf)
 
     def set_start_values(self, values: dict) -> None:
         """Set parameters/inputs by name (Real, Integer or Boolean as declared)."""
@@ -329,7 +359,7 @@ class FmuSlave:
 
     # ------------------------------------------------------------------ stepping
     def do_step(self, t: float, h: float) -> None:
-        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        self._do_step(self.fmu.component, t, h, 1)   # noSetFMUStatePriorToCurrentPoint = fmi2True
 
     def get_state(self):
         return self.fmu.getFMUstate()
