@@ -68,8 +68,8 @@ def minihost(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def unzipped(fmu_dir, tmp_path_factory):
-    """Every FMU extracted once, into a folder whose name has a space, a '%' and non-ASCII letters."""
-    base = tmp_path_factory.mktemp("hosts") / "fmus é%ü"
+    """Every FMU extracted once, into a folder whose name has a space, a '%', an '@' and non-ASCII letters."""
+    base = tmp_path_factory.mktemp("hosts") / "fmus é%ü@x"
     out = {}
     for fmu in sorted(Path(fmu_dir).glob("*.fmu")):
         d = base / fmu.stem
@@ -244,7 +244,7 @@ def test_minihost_three_fmus_in_one_process_and_repeated_load_unload(minihost, u
 
 @pytest.mark.parametrize("form", ["1", "3", "L", "P"])
 def test_minihost_resource_uri_forms(minihost, unzipped, form):
-    """file:/p, file:///p, file://localhost/p and fully percent-encoded (the folder has ' ', '%', é, ü)."""
+    """file:/p, file:///p, file://localhost/p and fully percent-encoded (the folder has ' ', '%', '@', é, ü)."""
     proc, v = run_host(minihost, "-u", form, "-n", 1, "-s", "c_h=1e11", "-s", "contact[1].wheel_displacement=1e-4",
                        unzipped["contact"])
     assert proc.returncode == 0, proc.stderr[-3000:]

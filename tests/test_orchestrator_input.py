@@ -1,4 +1,5 @@
 """Bad input to the orchestrator: clear errors before any simulation step."""
+import math
 import zipfile
 
 import numpy as np
@@ -223,3 +224,31 @@ def test_the_step_calls_report_a_failing_call_with_the_fmus_message(fmu_dir):
         assert np.isfinite(s.get(s.channel(["wheel[1].displacement"]))).all()
     finally:
         s.close()
+
+
+@pytest.mark.fmu
+def test_an_fmu_extracted_under_a_path_with_at_sign_and_space_runs_in_fmpy(fmu_dir, tmp_path):
+    """fmpy passes the FMU a resources URI of its extraction folder; a folder name with '@'
+    and a space (escaped in a file URI) is decoded: the FMU instantiates, initialises and
+    steps."""
+    from fmpy import extract, read_model_description
+
+    from orchestrator.cosim.fmu_io import FMU2LoggingSlave
+
+    fmu = fmu_dir / "vehicle_aln668.fmu"
+    md = read_model_description(str(fmu))
+    folder = tmp_path / "user@host dir"
+    extract(str(fmu), unzipdir=str(folder))
+    s = FMU2LoggingSlave(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=md.coSimulation.modelIdentifier,
+                         instanceName="vehicle")
+    s.instantiate(callbacks=s.callbacks_struct(), loggingOn=False)
+    try:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        s.doStep(0.0, 1e-3)
+        vr = next(v.valueReference for v in md.modelVariables if v.name == "wheel[1].displacement")
+        assert math.isfinite(s.getReal([vr])[0])
+    finally:
+        s.terminate()
+        s.freeInstance()
