@@ -117,6 +117,44 @@ def test_results_are_whole_or_absent_reruns_need_overwrite_and_a_kill_leaves_the
     assert not list(tmp_path.glob(".run.partial-*")) and not list(tmp_path.glob(".run.lock"))
 
 
+_STUDY = """
+import sys
+from orchestrator.experiments.study import StudySettings, study_cases
+from orchestrator.experiments.study_run import run_study
+st = StudySettings(realizations=2, n_sleepers=60, n_modes_rail=120, n_modes_subballast=120, end_time=0.3,
+                   step=float(sys.argv[3]), smooth_baseline=False, refined=False)
+cases = [c for c in study_cases(False, st) if c.name in ("ocl", "hma_rfi_17")]
+run_study(sys.argv[1], settings=st, cases=cases, fmu_dir=sys.argv[2], workers=1, progress=False)
+"""
+
+
+def test_a_study_killed_mid_way_leaves_the_previous_study_whole(fmu_dir, tmp_path):
+    """kill -9 while the study's runs go on: the folder still holds the previous study, file for
+    file; the next study into it replaces it and removes the dead one's hidden folder."""
+    out = tmp_path / "study"
+    first = subprocess.run([sys.executable, "-c", _STUDY, out, fmu_dir, "2e-3"], cwd=ROOT, capture_output=True,
+                           text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert out / "report.md" in {out / p for p in before} and len(list((out / "runs").iterdir())) == 4
+    # four runs of 6000 steps each (seconds): killed once the first is written
+    proc = subprocess.Popen([sys.executable, "-c", _STUDY, out, fmu_dir, "5e-5"], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    runs = tmp_path / f".study.partial-{proc.pid}" / "runs"
+    deadline = time.monotonic() + 120.0
+    while not (runs.exists() and any(runs.glob("*/summary.json"))) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the study to be killed ended before the kill"
+    proc.kill()
+    proc.wait(timeout=60)
+    assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert runs.exists()   # the dead study's hidden folder, beside the untouched one
+    again = subprocess.run([sys.executable, "-c", _STUDY, out, fmu_dir, "2e-3"], cwd=ROOT, capture_output=True,
+                           text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]
+
+
 def test_a_second_writer_is_refused_while_the_first_holds_the_lock(fmu_dir, tmp_path):
     sc = _scenario(tmp_path, fmu_dir)
     (tmp_path / ".run.lock").write_text(str(os.getpid()))  # a live process holds it

@@ -373,6 +373,32 @@ def test_reduced_study_writes_everything_and_survives_a_failed_case(fmu_dir, tmp
     assert "Refined runs were **skipped**" in report
 
 
+def test_a_study_replaces_its_own_files_whole_and_keeps_the_rest_of_its_folder(fmu_dir, tmp_path):
+    """Into a folder holding an older study and a sensitivity study: the study's own files and
+    runs are replaced whole, the sensitivity folder is kept, no hidden folder or lock is left,
+    and every path the runs recorded is in the folder (not in the staging folder they ran in)."""
+    st = StudySettings(realizations=1, n_sleepers=60, n_modes_rail=120, n_modes_subballast=120, end_time=0.1,
+                       smooth_baseline=False, refined=False)
+    cases = [c for c in study_cases(False, st) if c.name == "ocl"]
+    out = tmp_path / "study"
+    (out / "runs" / "old_r0").mkdir(parents=True)
+    (out / "report.md").write_text("an older study")
+    (out / "sensitivity").mkdir()
+    (out / "sensitivity" / "morris.csv").write_text("kept")
+    res = run_study(out, settings=st, cases=cases, fmu_dir=fmu_dir, workers=1, progress=False)
+    assert res.out_dir == out and res.paths["report.md"] == out / "report.md"
+    assert "an older study" not in (out / "report.md").read_text()
+    assert sorted(p.name for p in (out / "runs").iterdir()) == ["ocl_r0"]
+    assert (out / "sensitivity" / "morris.csv").read_text() == "kept"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]   # no staging, old or lock left
+    summary = json.loads((out / "runs" / "ocl_r0" / "summary.json").read_text())
+    assert summary["status"] == "completed", summary["reason"]
+    for path in (summary["fmus"]["track"]["path"], summary["scenario"]["vehicle_fmu"], res.rows[0]["run_dir"]):
+        assert Path(path).is_relative_to(out) and Path(path).exists(), path
+    text = (out / "study.json").read_text() + (out / "runs.csv").read_text()
+    assert ".partial-" not in text and ".partial-" not in json.dumps(summary)
+
+
 # --------------------------------------------------------------------------- CLI
 
 

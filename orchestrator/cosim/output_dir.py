@@ -106,8 +106,11 @@ class ResultsFolder:
                 shutil.rmtree(p, ignore_errors=True)
 
     # ------------------------------------------------------------------ after the run
-    def commit(self) -> Path:
-        """Move the staging folder into place (atomic rename); the old folder goes whole."""
+    def commit(self, keep=None) -> Path:
+        """Move the staging folder into place (atomic rename); the old folder goes whole, except
+        the entries whose name ``keep(name)`` accepts and the new folder lacks: they are moved
+        into the new folder (one rename each, after the swap; were the process killed between,
+        they stay in the hidden ``.<name>.old-<pid>`` beside it, which nothing removes)."""
         old = None
         if self.out.exists():
             old = self.out.parent / f".{self.out.name}.old-{os.getpid()}"
@@ -119,6 +122,9 @@ class ResultsFolder:
                 os.replace(old, self.out)
             raise
         if old is not None:
+            kept = [e for e in old.iterdir() if keep is not None and keep(e.name) and not (self.out / e.name).exists()]
+            for entry in kept:
+                os.replace(entry, self.out / entry.name)
             shutil.rmtree(old, ignore_errors=True)
         self.committed = True
         return self.out

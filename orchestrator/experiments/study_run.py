@@ -191,12 +191,20 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     ``out_dir/fmus``); cases, settings: override the seven cases / the settings (tests use a
     reduced study); security: ``distributed.security.Security`` for the local worker cluster
     (tls:// on 127.0.0.1; default: Dask's configuration). Failed runs are recorded, never raised.
+
+    The study is written into a hidden sibling of ``out_dir`` (locked against a second study
+    into the same folder, ``orchestrator.cosim.output_dir.ResultsFolder``) and renamed into
+    place when its files are written, also after an interruption (the partial results) or an
+    error after the runs: ``out_dir`` holds the previous study whole until then, and what
+    the study does not write there (:func:`kept_in_study_folder`, e.g. a sensitivity study's
+    ``sensitivity/``) is kept.
     """
     from dataclasses import replace
 
+    from orchestrator.cosim.output_dir import ResultsFolder
+
     t0 = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     st = settings if settings is not None else study_settings(quick)
     if realizations is not None:
         st = replace(st, realizations=int(realizations))
@@ -214,17 +222,59 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
 
         start_worker_server()  # the workers' fork server imports while the FMUs are copied
     src = Path(fmu_dir) if fmu_dir is not None else Path("build")
-    runs_dir = out / "runs"
-    if runs_dir.exists():
-        shutil.rmtree(runs_dir)
-    snap, guids = snapshot_fmus(src, out)
-    tasks = make_tasks(case_list, st, snap, out)
-    rows, stop_reason, cluster = _execute(tasks, min(n_workers, len(tasks)), progress, security, tail=_warm_figures)
-    try:
-        return _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0, cluster)
-    finally:
-        if cluster is not None:  # the cluster closed while the files were written
-            cluster.close().join()
+    with ResultsFolder(out, overwrite=True) as folder:
+        stage, cluster = folder.staging, None
+        try:
+            snap, guids = snapshot_fmus(src, stage)
+            tasks = make_tasks(case_list, st, snap, stage)
+            rows, stop_reason, cluster = _execute(tasks, min(n_workers, len(tasks)), progress, security,
+                                                  tail=_warm_figures)
+            # the paths the runs recorded, as they will be once the folder is in place
+            rows, tasks = relocated(rows, stage, out), relocated(tasks, stage, out)
+            for summary in sorted((stage / "runs").glob("*/summary.json")):
+                data = json.loads(summary.read_text(encoding="utf-8"))
+                summary.write_text(json.dumps(relocated(data, stage, out), indent=2, default=str), encoding="utf-8")
+            res = _finish(stage, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0, cluster)
+        except BaseException:
+            if any((stage / "runs").glob("*")):   # runs were computed: they are kept, with what was written
+                folder.commit(keep=kept_in_study_folder)
+            raise
+        finally:
+            if cluster is not None:  # the cluster closed while the files were written
+                cluster.close().join()
+        folder.commit(keep=kept_in_study_folder)
+    res.out_dir = out
+    res.paths = {name: out / Path(p).relative_to(stage) for name, p in res.paths.items()}
+    return res
+
+
+#: what run_study writes into its folder (everything else there is kept: kept_in_study_folder)
+STUDY_ENTRIES = ("fmus", "runs", "summary.csv", "runs.csv", "study.json", "report.md") + tuple(FIGURES)
+
+
+def kept_in_study_folder(name: str) -> bool:
+    """True for a name in the study's folder that the study does not write (kept across studies)."""
+    return name not in STUDY_ENTRIES
+
+
+def relocated(obj, old: Path, new: Path):
+    """``obj`` (JSON-like: dicts, lists, tuples, strings) with every string that is the path
+    ``old`` or a path below it, as given or resolved, rewritten under ``new`` (likewise)."""
+    pairs = {(str(old), str(new)), (str(Path(old).resolve()), str(Path(new).resolve()))}
+
+    def move(v):
+        if isinstance(v, str):
+            for o, n in pairs:
+                if v == o or v.startswith(o + os.sep):
+                    return n + v[len(o):]
+            return v
+        if isinstance(v, dict):
+            return {k: move(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return type(v)(move(x) for x in v)
+        return v
+
+    return move(obj)
 
 
 def _write_figures(res: StudyResult, out: Path, cluster: _Cluster | None) -> dict[str, Path]:
