@@ -244,7 +244,7 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
                 cluster.close().join()
         folder.commit(keep=kept_in_study_folder)
     res.out_dir = out
-    res.paths = {name: out / Path(p).relative_to(stage) for name, p in res.paths.items()}
+    res.paths = {name: Path(relocated(str(p), stage, out)) for name, p in res.paths.items()}
     return res
 
 
