@@ -391,6 +391,8 @@ def test_a_study_replaces_its_own_files_whole_and_keeps_the_rest_of_its_folder(f
     assert sorted(p.name for p in (out / "runs").iterdir()) == ["ocl_r0"]
     assert (out / "sensitivity" / "morris.csv").read_text() == "kept"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]   # no staging, old or lock left
+    # what the study wrote is exactly what it names as its own (the rest of the folder is kept)
+    assert sorted(p.name for p in out.iterdir()) == sorted(study_run.STUDY_ENTRIES + ("sensitivity",))
     summary = json.loads((out / "runs" / "ocl_r0" / "summary.json").read_text())
     assert summary["status"] == "completed", summary["reason"]
     for path in (summary["fmus"]["track"]["path"], summary["scenario"]["vehicle_fmu"], res.rows[0]["run_dir"]):

@@ -26,6 +26,8 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2True,
+    fmi2Warning,
 )
 
 from fmu_common.remembered import remembered
@@ -109,7 +111,7 @@ class FMU2LoggingSlave(FMU2Slave):
             self.calls += 1
             start = self._seq
             status = fn(*args)
-            if status > 1:   # fmi2Warning: the values are valid
+            if status > fmi2Warning:   # a warning's values are valid (as fmpy)
                 raise self.call_error(fname, status, start)
             return status
 
@@ -359,7 +361,7 @@ class FmuSlave:
 
     # ------------------------------------------------------------------ stepping
     def do_step(self, t: float, h: float) -> None:
-        self._do_step(self.fmu.component, t, h, 1)   # noSetFMUStatePriorToCurrentPoint = fmi2True
+        self._do_step(self.fmu.component, t, h, fmi2True)   # noSetFMUStatePriorToCurrentPoint
 
     def get_state(self):
         return self.fmu.getFMUstate()
