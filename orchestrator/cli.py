@@ -14,14 +14,25 @@ import os
 import sys
 from pathlib import Path
 
-from orchestrator.asphalt.layer_params import LOAD_FREQUENCY_HZ
-from orchestrator.cosim.stop import EXIT_CODES, STOP
-from orchestrator.experiments.cases import PAPER_CASES
+# only the standard library and the signal handling here: the handlers are installed before
+# anything heavy is imported (a signal during an import is then only recorded)
+from orchestrator.cosim.stop import STOP, Stopped, pause_here, stop_on_signals
 
 DEFAULT_BUILD = Path("build")
-#: the SSP parameter sets, one per case of the catalogue
-CASE_NAMES = tuple(tc.ssp_name for tc in PAPER_CASES)
 DEFAULT_SSP_OUT = Path("build/railtrack.ssp")
+
+
+def _case_names() -> tuple[str, ...]:
+    """The SSP parameter sets, one per case of the catalogue."""
+    from orchestrator.experiments.cases import PAPER_CASES
+
+    return tuple(tc.ssp_name for tc in PAPER_CASES)
+
+
+def _check_stop(what: str) -> None:
+    """Raise :class:`Stopped` when a signal has arrived (``what``: 'before the run', ...)."""
+    if STOP:
+        raise Stopped(STOP, what)
 
 
 # ------------------------------------------------------------------ build, track-static, run
@@ -48,6 +59,7 @@ def _track_static(args) -> int:
 def _run(args) -> int:
     from orchestrator.cosim.build_all import build_all, stale_fmus
     from orchestrator.cosim.output_dir import ResultsFolder
+    from orchestrator.cosim.results import run_is_complete
     from orchestrator.cosim.run import run
     from orchestrator.cosim.scenario import Scenario, load_scenario
 
@@ -62,10 +74,12 @@ def _run(args) -> int:
     if {sc.track_fmu, sc.vehicle_fmu} & default_paths and stale_fmus(Path("build")):
         print("building the FMUs into build/ (missing or older than the installed sources) ...")
         build_all(Path("build"))
-    with ResultsFolder(Path(args.out), overwrite=args.overwrite) as folder:  # checked and locked before the run
+    _check_stop("before the run")
+    # checked and locked before the run; an incomplete pass never replaces a complete one
+    with ResultsFolder(Path(args.out), overwrite=args.overwrite, is_complete=run_is_complete) as folder:
         result = run(sc, progress=not args.quiet)
         paths = result.write(folder.staging, plots=sc.plots or args.plots)
-        out = folder.commit()
+        out = folder.commit(complete=result.ok)
     s = result.summary
     print(f"status: {s['status']}{(' - ' + s['reason']) if s['reason'] else ''}")
     if args.vehicle and "fmus" in s:
@@ -81,9 +95,24 @@ def _run(args) -> int:
               + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in s["max_displacement"].items()))
     print(f"simulated {s['simulated_time']:.3f} s in {s['wall_time']:.1f} s wall ({s['scheme']}, step {s['step']:g} s)")
     print(f"results in {out}/: " + ", ".join(p.name for p in paths))
-    if s["stop_signal"]:
-        return EXIT_CODES[s["stop_signal"]]
-    return 0 if result.ok else 1
+    return _exit_code("run", result.ok, s["status"] == "interrupted", out, Path(args.out))
+
+
+def _exit_code(command: str, complete: bool, interrupted: bool, written: Path, out: Path) -> int:
+    """The command's exit code, with its one stderr line when it did not simply complete:
+    130/143/129 for a stop by SIGINT/SIGTERM/SIGHUP, 1 for a failure, 0 when complete (also
+    when a signal came after the work had finished)."""
+    kept = f"; {out} keeps the complete earlier result" if written != out else ""
+    if complete:
+        if STOP:
+            print(f"{command}: {STOP.signal} came after the work had finished: the results in {written} are "
+                  f"complete", file=sys.stderr)
+        return 0
+    if interrupted and STOP:
+        print(f"{command}: {STOP.what}: the partial results are in {written}{kept}", file=sys.stderr)
+        return STOP.exit_code
+    print(f"{command}: incomplete: the results are in {written}{kept}", file=sys.stderr)
+    return 1
 
 
 def _positive_float(text: str) -> float:
@@ -110,6 +139,7 @@ def _positive_int(text: str) -> int:
 
 # ------------------------------------------------------------------ materials
 def _add_materials(subparsers) -> None:
+    from orchestrator.asphalt.layer_params import LOAD_FREQUENCY_HZ
     from orchestrator.asphalt.materials import preset_names
 
     p = subparsers.add_parser(
@@ -235,6 +265,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         from orchestrator.experiments.parallel import start_worker_server
 
         start_worker_server()
+    from orchestrator.cosim.results import is_completed
     from orchestrator.experiments.study_report import claims_text
     from orchestrator.experiments.study_run import run_study
 
@@ -245,30 +276,33 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     try:
         security = _security_from_args(args)
+        _check_stop("before the study")
         res = run_study(Path(args.out), quick=args.quick, realizations=args.realizations, workers=args.workers,
                         progress=not args.quiet, fmu_dir=Path(args.fmu_dir), security=security)
     except (ValueError, OSError) as exc:
         print(f"error: the study could not run: {exc}", file=sys.stderr)
         return 2
     print(claims_text(res.claims, res.claims_reading))
-    n_bad = len(res.failed_rows)
-    print(f"{len(res.rows) - n_bad}/{len(res.rows)} runs completed in {res.wall_time:.1f} s on {res.workers} "
-          f"worker(s)" + (f"; {n_bad} failed (see the report, section 'Runs')" if n_bad else ""))
+    counts = {}
+    for r in res.rows:
+        key = "completed" if is_completed(r["status"]) else r["status"]
+        counts[key] = counts.get(key, 0) + 1
+    others = "; ".join(f"{n} {k}" for k, n in counts.items() if k != "completed")
+    print(f"study: {res.status}: {counts.get('completed', 0)}/{len(res.rows)} runs completed in {res.wall_time:.1f} s "
+          f"on {res.workers} worker(s)" + (f"; {others} (see the report, section 'Runs')" if others else ""))
     print(f"report: {res.paths['report.md']}")
-    if STOP:
-        print(f"study: {STOP.signal}: the partial results are written", file=sys.stderr)
-        return STOP.exit_code
-    return 0 if n_bad < len(res.rows) else 1
+    return _exit_code("study", res.complete, res.status == "interrupted", res.out_dir, Path(args.out))
 
 
 # ------------------------------------------------------------------ export-ssp
 def _add_export_ssp(subparsers) -> None:
+    case_names = _case_names()
     p = subparsers.add_parser(
         "export-ssp",
         help="write an SSP 1.0 package: track, vehicle and contact FMUs, one parameter set per case with the "
              "static start computed offline (for libcosim, OMSimulator and other SSP hosts)")
     p.add_argument("--case", default="HMA-RFI_17C",
-                   help="parameter set bound in SystemStructure.ssd: " + ", ".join(CASE_NAMES) + " (default HMA-RFI_17C)")
+                   help="parameter set bound in SystemStructure.ssd: " + ", ".join(case_names) + " (default HMA-RFI_17C)")
     p.add_argument("--out", default=str(DEFAULT_SSP_OUT), help=f"output file (default {DEFAULT_SSP_OUT})")
     p.add_argument("--config", help="scenario TOML for vehicle, speed, irregularity, contact and FMU paths "
                                     "(default: the default scenario; its track parameters are overridden per case)")
@@ -293,7 +327,7 @@ def _export_ssp(args) -> int:
     step = {} if args.step is None else {"step": args.step}
     out = export_ssp(Path(args.out), scenario=sc, case=args.case, stop_time=args.stop_time, **step)
     exp = read_experiment(out)
-    print(f"wrote {out} (case {args.case}; parameter sets: {', '.join(CASE_NAMES)}; "
+    print(f"wrote {out} (case {args.case}; parameter sets: {', '.join(_case_names())}; "
           f"DefaultExperiment {exp.start_time:g} .. {exp.stop_time:g} s, step {exp.step:g} s)")
     return 0
 
@@ -351,20 +385,27 @@ def _sweep(args) -> int:
                   + f"  {state}")
         print(f"{len(plan.cases)} cases, {len(plan.invalid)} invalid; results would go to {out}/")
         return 1 if plan.invalid else 0
+    _check_stop("before the sweep")
     res = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, security=security,
                     progress=not args.quiet,
                     strict=args.strict, force=args.force, plots=not args.no_plots)
     n = len(res.rows) + len(res.pending)
     done = sum(is_completed(r["status"]) for r in res.rows)
+    stopped = sum(r["status"] == "interrupted" for r in res.rows)
     print(f"{done}/{n} cases completed ({len(res.skipped)} before, {len(res.ran)} run now), "
-          f"{len(res.failed)} failed, {len(res.pending)} not run; {res.wall_time:.1f} s wall")
+          f"{len(res.failed)} failed, " + (f"{stopped} interrupted, " if stopped else "")
+          + f"{len(res.pending)} not run; {res.wall_time:.1f} s wall")
     for r in res.rows:
         if not is_completed(r["status"]):
-            print(f"  failed {r['case_id']}: {r['reason']}  (see {out}/cases/{r['case_id']}/error.txt)")
+            print(f"  {r['status']} {r['case_id']}: {r['reason']}  (see {out}/cases/{r['case_id']}/)")
     print(f"results in {out}/: summary.csv, cases/<case_id>/" + (", plots/" if res.plots else ""))
     if res.interrupted:
-        print("interrupted: completed cases are kept; rerun the same command to resume", file=sys.stderr)
-        return 130
+        what = STOP.what if STOP else "interrupted"
+        print(f"sweep: {what}: completed cases are kept, the plots were not redrawn; rerun the same command "
+              f"to resume", file=sys.stderr)
+        return STOP.exit_code if STOP else 130
+    if STOP and res.complete:
+        print(f"sweep: {STOP.signal} came after the last case had finished: the sweep is complete", file=sys.stderr)
     return 0 if res.complete else 1
 
 
@@ -478,20 +519,30 @@ def _starts_a_local_cluster(argv: list[str]) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    if _starts_a_local_cluster(sys.argv[1:] if argv is None else list(argv)):
-        from orchestrator.experiments.parallel import start_worker_server
+    with stop_on_signals():  # first: from here on a signal is a request, read at the next safe point
+        pause_here("start")
+        argv = sys.argv[1:] if argv is None else list(argv)
+        if _starts_a_local_cluster(argv):
+            from orchestrator.experiments.parallel import start_worker_server
 
-        start_worker_server()
-    args = make_parser().parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except Exception as exc:
-        from fmpy.fmi1 import FMICallException  # an FMU refused its parameters: its own message is in the text
+            start_worker_server()
+        args = make_parser().parse_args(argv)
+        try:
+            _check_stop("before the command started")
+            return int(args.func(args) or 0)
+        except Stopped as exc:
+            print(f"railtrack {args.command}: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:  # raised by code, not by a signal
+            print(f"railtrack {args.command}: interrupted", file=sys.stderr)
+            return 130
+        except Exception as exc:
+            from fmpy.fmi1 import FMICallException  # an FMU refused its parameters: its own message is in the text
 
-        if not isinstance(exc, (ValueError, FileNotFoundError, FMICallException)):
-            raise
-        print(f"railtrack: error: {exc}", file=sys.stderr)
-        return 2
+            if not isinstance(exc, (ValueError, FileNotFoundError, FMICallException)):
+                raise
+            print(f"railtrack: error: {exc}", file=sys.stderr)
+            return 2
 
 
 if __name__ == "__main__":

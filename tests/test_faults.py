@@ -59,28 +59,23 @@ def _summary(out: Path) -> dict:
 
 
 # --------------------------------------------------------------------------- signals
-@pytest.mark.parametrize("sig, rc, words", [(signal.SIGINT, 130, "SIGINT"), (signal.SIGTERM, 143, "SIGTERM")])
-def test_a_signal_stops_the_run_at_a_step_boundary_and_writes_the_partial_results(fmu_dir, tmp_path, sig, rc, words):
-    sc = _scenario(tmp_path, fmu_dir)
-    out = tmp_path / "run"
-    # a small step makes the pass long (minutes): the signal lands while it steps
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", "--config", sc, "--out", out,
-                             "--step", "2e-5", "--quiet"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    staging = tmp_path / f".run.partial-{proc.pid}"
-    t0 = time.time()
-    while not staging.exists() and time.time() - t0 < 60:
-        time.sleep(0.1)
-    time.sleep(3.0)  # the FMUs load and start stepping
-    proc.send_signal(sig)
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == rc, (stdout, stderr)
-    s = _summary(out)
-    assert s["status"] == "interrupted" and words in s["reason"] and s["stop_signal"] == words
-    assert 0 < s["simulated_time"] < 0.5
-    assert "Traceback" not in stderr and "fatal" not in s["reason"]
-    assert (out / "series.csv").stat().st_size > 0
-    assert not staging.exists()
+# every command in every phase under every signal: tests/test_signals.py
+
+
+def _paused(args, tmp_path: Path, point: str, **kw) -> tuple[subprocess.Popen, Path]:
+    """A command that waits at the test hook's ``point`` (orchestrator.cosim.stop.pause_here)."""
+    pause = tmp_path / f"paused-{point}"
+    env = {**os.environ, "RAILTRACK_PAUSE_AT": point, "RAILTRACK_PAUSE_FILE": str(pause)}
+    return subprocess.Popen([sys.executable, *map(str, args)], cwd=ROOT, env=env, **kw), pause
+
+
+def _wait_for(pause: Path, proc: subprocess.Popen, timeout: float = 240.0) -> None:
+    """Until the command is at its pause (an event: the pause file), failing if it ends first."""
+    deadline = time.monotonic() + timeout
+    while not pause.exists():
+        assert proc.poll() is None, "the command ended before it reached its pause"
+        assert time.monotonic() < deadline, "the command did not reach its pause"
+        time.sleep(0.01)
 
 
 # --------------------------------------------------------------------------- the results folder
@@ -96,16 +91,11 @@ def test_results_are_whole_or_absent_reruns_need_overwrite_and_a_kill_leaves_the
     assert len(again.stderr.strip().splitlines()) == 1
     # kill -9 mid-run with --overwrite: the old run stays whole, nothing half-written beside it
     (out / "stale.png").write_bytes(b"x")
-    # 1e5 steps of 2e-6 s (tens of seconds): killed while it runs, after it made its staging folder
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", "--config", sc, "--out", out,
-                             "--overwrite", "--step", "2e-6", "--quiet"], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    staging = tmp_path / f".run.partial-{proc.pid}"
-    deadline = time.monotonic() + 60.0
-    while not staging.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.0)   # into the run
-    assert proc.poll() is None, "the run to be killed ended before the kill"
+    # killed while it runs (held after its first step by the test hook)
+    proc, pause = _paused(["-m", "orchestrator.cli", "run", "--config", sc, "--out", out, "--overwrite", "--quiet"],
+                          tmp_path, "running", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait_for(pause, proc)
+    assert (tmp_path / f".run.partial-{proc.pid}").exists()
     proc.kill()
     proc.wait(timeout=60)
     assert _summary(out) == before and (out / "stale.png").exists()
@@ -137,14 +127,12 @@ def test_a_study_killed_mid_way_leaves_the_previous_study_whole(fmu_dir, tmp_pat
     assert first.returncode == 0, first.stderr
     before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert out / "report.md" in {out / p for p in before} and len(list((out / "runs").iterdir())) == 4
-    # four runs of 6000 steps each (seconds): killed once the first is written
-    proc = subprocess.Popen([sys.executable, "-c", _STUDY, out, fmu_dir, "5e-5"], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # killed once the first of its four runs is written (held there by the test hook)
+    proc, pause = _paused(["-c", _STUDY, out, fmu_dir, "2e-3"], tmp_path, "running",
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait_for(pause, proc)
     runs = tmp_path / f".study.partial-{proc.pid}" / "runs"
-    deadline = time.monotonic() + 120.0
-    while not (runs.exists() and any(runs.glob("*/summary.json"))) and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert proc.poll() is None, "the study to be killed ended before the kill"
+    assert any(runs.glob("*/summary.json"))
     proc.kill()
     proc.wait(timeout=60)
     assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
@@ -152,7 +140,7 @@ def test_a_study_killed_mid_way_leaves_the_previous_study_whole(fmu_dir, tmp_pat
     again = subprocess.run([sys.executable, "-c", _STUDY, out, fmu_dir, "2e-3"], cwd=ROOT, capture_output=True,
                            text=True, timeout=300)
     assert again.returncode == 0, again.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith("paused-")) == ["study"]
 
 
 def test_a_second_writer_is_refused_while_the_first_holds_the_lock(fmu_dir, tmp_path):

@@ -41,7 +41,9 @@ from orchestrator.interop.ssp import (
     run_libcosim,
     standard_cases,
 )
-from orchestrator.cli import CASE_NAMES, make_parser
+from orchestrator.cli import _case_names, make_parser
+
+CASE_NAMES = _case_names()
 
 STEP = 2e-5       # s, communication step of the comparison
 END = 0.1         # s

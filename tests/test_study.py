@@ -239,7 +239,7 @@ def test_execute_warms_up_on_the_idle_core_and_leaves_the_cluster_open_for_a_fig
         def start(self):
             events.append("start")
 
-        def stream(self, fn, jobs):
+        def stream(self, fn, jobs, stop=None):
             class S:
                 def __enter__(s):
                     return (events.append(f"run {j.key}") or Outcome(j.key, value=fn(*j.args)) for j in jobs)
@@ -439,6 +439,7 @@ def test_cli_exits_0_when_claims_fail_and_prints_the_report_path(monkeypatch, ca
     class Fake:
         rows = [{"status": "completed"}]
         failed_rows = []
+        status, complete, out_dir = "completed", True, tmp_path
         wall_time, workers = 1.0, 1
         paths = {"report.md": tmp_path / "report.md"}
         claims_reading = "absolute"

@@ -223,20 +223,17 @@ def test_ctrl_c_in_a_terminal_stops_the_sweep_and_keeps_completed_cases(fmu_dir,
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "orchestrator.cli", "sweep", str(cfg), "--out", str(out),
            "--scheduler", executor.address, "--quiet", "--no-plots"]
-    proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True, stdout=subprocess.PIPE,
+    pause = tmp_path / "paused"   # the test hook holds the sweep once its first case is recorded
+    env = {**os.environ, "RAILTRACK_PAUSE_AT": "running", "RAILTRACK_PAUSE_FILE": str(pause)}
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    summary = out / "summary.csv"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None:
-        if summary.exists() and len(summary.read_text().splitlines()) >= 2:
-            break
-        time.sleep(0.05)
+    deadline = time.monotonic() + 120
+    while not pause.exists():
+        assert proc.poll() is None and time.monotonic() < deadline, "the sweep did not reach its pause"
+        time.sleep(0.01)
     os.killpg(proc.pid, signal.SIGINT)
     text, _ = proc.communicate(timeout=60)
     rows = read_summary(out)
-    if proc.returncode == 0:        # the sweep finished before the signal arrived: nothing to resume
-        assert len(rows) == 6
-        return
     assert proc.returncode == 130, text
     assert "rerun the same command to resume" in text
     assert 1 <= len(rows) < 6 and all(r["status"] == "completed" for r in rows)

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.cosim.recording import UNITS
+from orchestrator.cosim.stop import pause_here
 
 from orchestrator.cosim.coupled import TRACK_LAYERS as LAYERS  # noqa: E402
 
@@ -46,6 +47,14 @@ def is_completed(status: str | None) -> bool:
     return status in COMPLETED
 
 
+def run_is_complete(folder: Path) -> bool:
+    """True when ``folder`` holds a complete run: its summary.json says it went to its end."""
+    try:
+        return is_completed(json.loads((Path(folder) / "summary.json").read_text(encoding="utf-8")).get("status"))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 @dataclass
 class Result:
     """``series``: structured array (time first); ``summary``: JSON-able dict."""
@@ -78,6 +87,7 @@ class Result:
         np.savetxt(paths[0], np.column_stack([self.series[n] for n in names]) if len(self.series) else
                    np.empty((0, len(names))), delimiter=",", header=header, comments="", fmt="%.10g")
         paths[1].write_text(json.dumps(jsonable(self.summary), indent=2), encoding="utf-8")
+        pause_here("writing")
         if plots and len(self.series) > 1:
             from orchestrator.cosim.plots import plot_result
 

@@ -25,7 +25,7 @@ from fmu_contact.irregularity import MeasuredProfile, NoIrregularity, Profile, R
 from orchestrator.cosim.recording import Recorder
 from orchestrator.cosim.results import Result, versions
 from orchestrator.cosim.scenario import Scenario, as_dict
-from orchestrator.cosim.stop import StopRequest, stop_on_signals
+from orchestrator.cosim.stop import StopRequest, pause_enabled, pause_here, stop_on_signals
 
 
 class BlowUp(RuntimeError):
@@ -254,8 +254,12 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
         calls0, steps0 = sysf.fmi_calls(), sysf.k
         stepping0 = time.perf_counter()
         bar = _progress(plan.n_steps, progress)
+        # the test hook's steps (stop.pause_here): after the first step, before the last one
+        pause_at = {k: p for k, p in ((1, "running"), (plan.n_steps - 1, "last-run")) if pause_enabled(p)}
+        if stop:  # a signal came while the FMUs loaded or started: no step is taken
+            status, reason = "interrupted", stop.reason(sysf.time)
         try:
-            for k in range(1, plan.n_steps + 1):
+            for k in range(1, plan.n_steps + 1 if not stop else 1):
                 P = scheme.advance(sysf)
                 itf = sysf.current
                 _check_sane(itf, P, sysf.time, sc.blowup_displacement)
@@ -266,13 +270,15 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
                     recorder.record(sysf.time, P, itf, sysf.probes())
                 if bar is not None:
                     bar.update(1)
-                if stop:  # SIGINT/SIGTERM arrived during the step: stop at its boundary
+                if pause_at and k in pause_at:
+                    pause_here(pause_at[k])
+                if stop:  # a signal arrived during the step: stop at its boundary
                     status, reason = "interrupted", stop.reason(sysf.time)
                     break
         finally:
             if bar is not None:
                 bar.close()
-    except KeyboardInterrupt:  # a second Ctrl-C, or one outside the step loop's handlers
+    except KeyboardInterrupt:  # raised by code, not by a signal (signals only set the request)
         status, reason = "interrupted", f"interrupted by the user (Ctrl-C) at t = {sysf.time:.6g} s"
     except BlowUp as exc:
         status, reason = "failed", str(exc)

@@ -34,16 +34,20 @@ running it; its Outcome then has ``worker_deaths`` set and a one-line ``error`` 
 """
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import signal
 import threading
+import time
 import traceback as tb_module
 import uuid
 import warnings
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
+
+from orchestrator.cosim.stop import STOP, pause_here, request_stop
 
 __all__ = ["ALLOWED_FAILURES", "Job", "Outcome", "DaskExecutor", "TaskStream", "default_workers", "tls_security",
            "plain_tcp_warning", "start_worker_server", "WORKER_PRELOAD"]
@@ -163,22 +167,29 @@ class DaskExecutor:
             return self
         from distributed import Client, LocalCluster
 
+        from orchestrator.experiments.dask_address import connect_client
+        from orchestrator.experiments.worker_noise import warn_oversubscription, worker_preload
+
         with warnings.catch_warnings():
             if self.quiet:
                 warnings.simplefilter("ignore")
             if self.scheduler is None:
-                with _forked_workers(), _sigint_ignored_in_children(), _without_fmu_paths():
+                # forked workers inherit the fork server's ignored SIGINT and SIGHUP; spawned ones
+                # need them ignored here while they start (a signal in that window is lost)
+                forked = start_worker_server()
+                warn_oversubscription(self.workers or default_workers())
+                with _forked_workers(), nullcontext() if forked else _terminal_signals_ignored_in_children(), \
+                        _without_fmu_paths():
                     self.cluster = LocalCluster(
                         n_workers=self.workers or default_workers(), threads_per_worker=1, processes=True,
                         host=LOCAL_HOST, dashboard_address=None, security=self.security,
                         silence_logs=logging.ERROR if self.quiet else logging.WARNING,
                         scheduler_kwargs={"allowed_failures": self.allowed_failures},
+                        preload=worker_preload(self.quiet),   # quiet: no closing workers' heartbeat noise
                     )
                 self.client = Client(self.cluster, timeout=self.timeout, security=self.security)
             else:
-                self.client = Client(self.scheduler, timeout=self.timeout, security=self.security)
-                if self.workers:
-                    self.client.wait_for_workers(self.workers, timeout=self.timeout)
+                self.client = connect_client(self.scheduler, self.workers, self.timeout, self.security)
         return self
 
     def close(self) -> None:
@@ -217,9 +228,17 @@ class DaskExecutor:
         except Exception:  # noqa: BLE001 - e.g. no worker at the moment
             return {}
 
-    def stream(self, fn: Callable, jobs: Iterable[Job], window: int | None = None) -> "TaskStream":
-        """Run ``fn`` on every job, at most ``window`` in flight; iterate for outcomes as they finish."""
-        return TaskStream(self._client(), fn, jobs, window)
+    def stream(self, fn: Callable, jobs: Iterable[Job], window: int | None = None,
+               stop: Callable[[], bool] | None = None) -> "TaskStream":
+        """Run ``fn`` on every job, at most ``window`` in flight; iterate for outcomes as they finish.
+        ``stop()`` ends the stream early (:class:`TaskStream`): on the embedded cluster the
+        workers are asked to end their runs (``orchestrator.cosim.stop.request_stop``, read between
+        steps) and the runs in flight are waited for, so their partial results are kept; on an
+        existing scheduler they are cancelled."""
+        embedded = self.cluster is not None
+        on_stop = (lambda: self.on_every_worker(functools.partial(request_stop, STOP.signal or "SIGTERM"))) \
+            if embedded else None
+        return TaskStream(self._client(), fn, jobs, window, stop=stop, on_stop=on_stop, drain=embedded)
 
     def _client(self):
         if self.client is None:
@@ -236,19 +255,29 @@ class TaskStream:
     tasks in flight. When a task finishes, the next one is submitted before its result is
     fetched (the free worker does not wait for the transfer; ``bench/bench_sweep.py``, the time
     per empty task).
+
+    ``stop()`` (polled while waiting, every :data:`POLL` s) ends the stream: nothing more is
+    submitted, the outcomes already there are yielded, ``on_stop()`` is called once (e.g. to ask
+    the workers to end their runs), and with ``drain`` the tasks in flight are waited for (at
+    most ``drain_timeout`` s) and yielded too; the rest is cancelled and :attr:`stopped_early`
+    is set. Before the last job is submitted the test hook ``last-run`` may pause
+    (``orchestrator.cosim.stop.pause_here``).
     """
 
-    def __init__(self, client, fn: Callable, jobs: Iterable[Job], window: int | None = None):
-        from distributed import as_completed
-
+    def __init__(self, client, fn: Callable, jobs: Iterable[Job], window: int | None = None,
+                 stop: Callable[[], bool] | None = None, on_stop: Callable[[], None] | None = None,
+                 drain: bool = False, drain_timeout: float = 60.0):
         self._client = client
         self._fn = fn
         self._jobs = iter(jobs)
+        self._ahead = next(self._jobs, None)   # one job of look-ahead: the last one is known
         self._window = window
         self._token = uuid.uuid4().hex[:8]
-        self._pending: dict = {}   # dask key -> (future, job)
-        self._ac = as_completed()
+        self._pending: dict = {}   # dask key -> (future, job), in submission order
         self._stopped = False
+        self._stop, self._on_stop = stop, on_stop
+        self._drain, self._drain_timeout = bool(drain), float(drain_timeout)
+        self.stopped_early = False
 
     def __enter__(self) -> "TaskStream":
         return self
@@ -278,27 +307,73 @@ class TaskStream:
         if self._stopped:
             return
         limit = self._limit()
-        while len(self._pending) < limit:
-            job = next(self._jobs, None)
-            if job is None:
-                return
+        while len(self._pending) < limit and self._ahead is not None:
+            job, self._ahead = self._ahead, next(self._jobs, None)
+            if self._ahead is None:
+                pause_here("last-run")
+                if self._stop is not None and self._stop():
+                    self._ahead = job   # not submitted: the stop comes first
+                    return
             key = f"{getattr(self._fn, '__name__', 'task')}-{job.key}-{self._token}"
             fut = self._client.submit(self._fn, *job.args, key=key, pure=False, **job.kwargs)
             self._pending[fut.key] = (fut, job)
-            self._ac.add(fut)
+
+    def _done(self, deadline: float | None = None):
+        """The first finished future in flight (submission order), waiting for one; None when a
+        stop is requested first (or ``deadline``, time.monotonic(), passes)."""
+        from distributed import wait
+
+        while True:
+            for fut, _ in self._pending.values():
+                if fut.done():
+                    return fut
+            if deadline is None and self._stop is not None and self._stop():
+                return None
+            if deadline is not None and time.monotonic() > deadline:
+                return None
+            try:
+                wait([f for f, _ in self._pending.values()], timeout=POLL, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                pass
+
+    def _take(self, fut) -> Outcome:
+        job = self._pending.pop(fut.key)[1]
+        self._fill()  # the next task first: its worker does not wait for this result's transfer
+        outcome = _outcome(fut, job.key)
+        fut.release()
+        return outcome
 
     def __iter__(self) -> Iterator[Outcome]:
-        self._fill()
+        if self._stop is None or not self._stop():
+            self._fill()
+            while self._pending:
+                fut = self._done()
+                if fut is None:
+                    break
+                yield self._take(fut)
+            if not self._pending and self._ahead is None:
+                return   # every job ran
+        yield from self._wind_down()
+
+    def _wind_down(self) -> Iterator[Outcome]:
+        """After a stop: nothing more is submitted; what finished, or (drain) finishes, is yielded."""
+        self._stopped = self.stopped_early = True
+        if self._on_stop is not None and self._pending:
+            try:
+                self._on_stop()
+            except Exception:  # noqa: BLE001 - best effort: the tasks in flight are then cancelled
+                pass
+        deadline = time.monotonic() + (self._drain_timeout if self._drain else 0.0)
         while self._pending:
-            fut = next(self._ac)
-            entry = self._pending.pop(fut.key, None)
-            if entry is None:      # cancelled meanwhile
-                continue
-            job = entry[1]
-            self._fill()  # the next task first: its worker does not wait for this result's transfer
-            outcome = _outcome(fut, job.key)
-            fut.release()
-            yield outcome
+            fut = self._done(deadline)
+            if fut is None:
+                break
+            yield self._take(fut)
+        self.cancel()
+
+
+#: how often a waiting stream checks its stop request [s]
+POLL = 0.1
 
 
 def start_worker_server() -> bool:
@@ -308,10 +383,10 @@ def start_worker_server() -> bool:
     the master (spawned, each worker takes about 0.5 s to start; ``bench/study_timeline.py``).
     Called early (``railtrack study``/``sweep`` before their own imports), the server imports on
     another core while this process prepares. The server starts as a spawned worker would: with
-    SIGINT ignored (inherited by the workers, see :func:`_sigint_ignored_in_children`), without
-    the resources folders of loaded FMUs on sys.path and with the nanny's pre-spawn environment.
-    False (workers spawned) where there are no fork servers (Windows) or outside the main thread
-    (SIGINT cannot be ignored there)."""
+    SIGINT and SIGHUP ignored (inherited by the workers, see
+    :func:`_terminal_signals_ignored_in_children`), without the resources folders of loaded FMUs
+    on sys.path and with the nanny's pre-spawn environment. False (workers spawned) where there
+    are no fork servers (Windows) or outside the main thread (signals cannot be ignored there)."""
     import multiprocessing
 
     if "forkserver" not in multiprocessing.get_all_start_methods():
@@ -326,7 +401,7 @@ def start_worker_server() -> bool:
     saved = {k: os.environ.get(k) for k in _PRE_SPAWN_ENV}
     os.environ.update({k: os.environ.get(k, v) for k, v in _PRE_SPAWN_ENV.items()})
     try:
-        with _sigint_ignored_in_children(), _without_fmu_paths():
+        with _terminal_signals_ignored_in_children(), _without_fmu_paths():
             forkserver.ensure_running()  # returns at once if it runs; restarts it if it died
     finally:
         for k, v in saved.items():
@@ -376,19 +451,23 @@ def _without_fmu_paths():
 
 
 @contextmanager
-def _sigint_ignored_in_children():
-    """Ignore SIGINT while the worker processes are spawned, so that they inherit the ignored
-    disposition: Ctrl-C in a terminal (sent to the whole process group) then reaches only the
-    client, which cancels the work and closes the cluster. A Ctrl-C during these seconds is
-    lost. No-op outside the main thread."""
+def _terminal_signals_ignored_in_children():
+    """Ignore SIGINT and SIGHUP while worker processes (or their fork server) are started, so
+    that they inherit the ignored dispositions: Ctrl-C in a terminal, or the terminal closing
+    (sent to the whole process group), then reaches only the client, which stops the work and
+    closes the cluster. A signal during the window is lost: the fork server's start
+    (milliseconds), or the seconds of a spawned cluster's start where there is no fork server.
+    No-op outside the main thread."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    names = [n for n in ("SIGINT", "SIGHUP") if hasattr(signal, n)]
+    previous = {n: signal.signal(getattr(signal, n), signal.SIG_IGN) for n in names}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for n, h in previous.items():
+            signal.signal(getattr(signal, n), h)
 
 
 def _outcome(fut, key: str) -> Outcome:

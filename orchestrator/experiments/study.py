@@ -856,6 +856,12 @@ class StudyResult:
     readings: dict = field(default_factory=dict)
     claims_reading: str = "train_induced"
     refined: dict = field(default_factory=dict)
+    status: str = "completed"   # 'completed' (every run), 'interrupted' (a signal), 'failed' (a run)
+    reason: str = ""
+
+    @property
+    def complete(self) -> bool:
+        return self.status == "completed"
 
     @property
     def failed_rows(self) -> list[dict]:

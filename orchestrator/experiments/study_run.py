@@ -14,7 +14,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
 
-from orchestrator.cosim.stop import sigterm_as_interrupt, stop_on_signals
+from orchestrator.cosim.stop import Stopped, pause_here, pauses_off, stop_on_signals
 from orchestrator.experiments.study import (
     _NAN, CLAIM_TEXT, FMU_NAMES, HEADLINE_READING, METRICS, READINGS, Case, ClaimResult, Comparison, StudyResult,
     StudySettings, baseline_statistics, case_statistics, evaluate_readings, make_tasks, refined_values, run_case,
@@ -54,8 +54,10 @@ def _execute(tasks: list[dict], workers: int, progress: bool, security=None,
     """Run the tasks in this process (workers == 1) or on a dask.distributed LocalCluster of
     ``workers`` single-threaded processes (orchestrator.experiments.parallel, the sweep machinery; Dask
     retries a task whose worker dies, then reports it). Returns (rows, stop_reason, cluster):
-    on Ctrl-C the pending runs are cancelled and the completed rows are returned with the
-    reason; ``cluster`` (None in this process) is the :class:`_Cluster` after its last run,
+    on a stop request (a signal: orchestrator.cosim.stop) nothing more is started, the runs in
+    flight end at their next step with their partial results, and the rows so far are returned
+    with the reason (empty when every run had finished: a signal after the last run stops
+    nothing); ``cluster`` (None in this process) is the :class:`_Cluster` after its last run,
     already closing in the background after a stop, else open for the caller to draw a figure
     on and close. ``tail`` is called once, when fewer runs are left than workers (a core is idle:
     the caller's warm-up; a worker then warms up for a figure too)."""
@@ -71,6 +73,8 @@ def _execute(tasks: list[dict], workers: int, progress: bool, security=None,
         rows.append(row)
         bar.update(1)
         bar.set_postfix(failed=sum(not is_completed(r["status"]) for r in rows))
+        if len(rows) == 1:
+            pause_here("running")
         if tail is not None and 0 < len(tasks) - len(rows) < workers:
             tail, warm = None, tail
             warm()
@@ -78,41 +82,45 @@ def _execute(tasks: list[dict], workers: int, progress: bool, security=None,
                 cluster.warm_up()
 
     def stopped(stop) -> str:
-        what = "stopped by SIGTERM" if stop.signal == "SIGTERM" else "interrupted by the user (Ctrl-C)"
-        return f"{what} after {len(rows)} of {len(tasks)} runs"
+        if not stop or (len(rows) == len(tasks) and all(r["status"] != "interrupted" for r in rows)):
+            return ""
+        return f"{stop.what} after {sum(is_completed(r['status']) for r in rows)} of {len(tasks)} runs"
 
     try:
-        if workers == 1:  # the runs' step loops read the request between steps
-            with stop_on_signals() as stop:
+        with stop_on_signals() as stop:  # the command's handlers, or these for the call
+            if workers == 1:  # the runs' step loops read the request between steps
                 try:
-                    for t in tasks:
-                        done(run_case(t))
+                    for i, t in enumerate(tasks):
+                        if i == len(tasks) - 1:
+                            pause_here("last-run")
                         if stop:
-                            return rows, stopped(stop), None
-                except KeyboardInterrupt:  # between two runs, or a second Ctrl-C
+                            break
+                        with pauses_off():  # the study's points, not its runs' own
+                            row = run_case(t)
+                        done(row)
+                except KeyboardInterrupt:  # raised by code (signals only set the request)
                     stop.signal = stop.signal or "SIGINT"
-                    return rows, stopped(stop), None
-            return rows, "", None
-        from orchestrator.experiments.parallel import DaskExecutor, Job
+                return rows, stopped(stop), None
+            from orchestrator.experiments.parallel import DaskExecutor, Job
 
-        by_key = {_task_key(t): t for t in tasks}
-        ex = DaskExecutor(workers=workers, security=security)
-        with sigterm_as_interrupt() as stop:
+            by_key = {_task_key(t): t for t in tasks}
+            ex = DaskExecutor(workers=workers, security=security)
             try:
                 ex.start()
                 cluster = _Cluster(ex)
-                with ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()]) as stream:
+                with ex.stream(run_case, [Job(k, (t,)) for k, t in by_key.items()], stop=lambda: bool(stop)) as stream:
                     for oc in stream:
                         done(oc.value if oc.ok else {**_error_row(by_key[oc.key]), "reason": oc.error})
-            except KeyboardInterrupt:
+            except KeyboardInterrupt:  # raised by code
                 stop.signal = stop.signal or "SIGINT"
-                cluster = cluster or _Cluster(ex)
-                cluster.close()
-                return rows, stopped(stop), cluster
             except BaseException:
                 ex.close()
                 raise
-        return rows, "", cluster
+            reason = stopped(stop)
+            if reason:
+                cluster = cluster or _Cluster(ex)
+                cluster.close()
+            return rows, reason, cluster
     finally:
         bar.close()
 
@@ -222,30 +230,50 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
 
         start_worker_server()  # the workers' fork server imports while the FMUs are copied
     src = Path(fmu_dir) if fmu_dir is not None else Path("build")
-    with ResultsFolder(out, overwrite=True) as folder:
+    with stop_on_signals() as stop, ResultsFolder(out, overwrite=True, is_complete=study_is_complete) as folder:
         stage, cluster = folder.staging, None
+        complete = False
         try:
             snap, guids = snapshot_fmus(src, stage)
+            if stop:
+                raise Stopped(stop, "before the study's runs")
             tasks = make_tasks(case_list, st, snap, stage)
             rows, stop_reason, cluster = _execute(tasks, min(n_workers, len(tasks)), progress, security,
                                                   tail=_warm_figures)
+            if not rows:
+                raise Stopped(stop, "before a run of the study had finished")
+            complete = not stop_reason and all(is_completed(r["status"]) for r in rows)
+            dest = folder.destination(complete)
             # the paths the runs recorded, as they will be once the folder is in place
-            rows, tasks = relocated(rows, stage, out), relocated(tasks, stage, out)
+            rows, tasks = relocated(rows, stage, dest), relocated(tasks, stage, dest)
             for summary in sorted((stage / "runs").glob("*/summary.json")):
                 data = json.loads(summary.read_text(encoding="utf-8"))
-                summary.write_text(json.dumps(relocated(data, stage, out), indent=2, default=str), encoding="utf-8")
+                summary.write_text(json.dumps(relocated(data, stage, dest), indent=2, default=str), encoding="utf-8")
             res = _finish(stage, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0, cluster)
+        except Stopped:
+            raise
         except BaseException:
             if any((stage / "runs").glob("*")):   # runs were computed: they are kept, with what was written
-                folder.commit(keep=kept_in_study_folder)
+                folder.commit(complete=False, keep=kept_in_study_folder)
             raise
         finally:
             if cluster is not None:  # the cluster closed while the files were written
                 cluster.close().join()
-        folder.commit(keep=kept_in_study_folder)
-    res.out_dir = out
-    res.paths = {name: Path(relocated(str(p), stage, out)) for name, p in res.paths.items()}
+        dest = folder.commit(complete=complete, keep=kept_in_study_folder)
+    res.out_dir = dest
+    res.paths = {name: Path(relocated(str(p), stage, dest)) for name, p in res.paths.items()}
     return res
+
+
+def study_is_complete(folder: Path) -> bool:
+    """True when ``folder`` holds a complete study: its study.json says every run completed."""
+    try:
+        data = json.loads((Path(folder) / "study.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    if "status" in data:
+        return data["status"] == "completed"
+    return bool(data.get("n_runs")) and data.get("n_completed") == data.get("n_runs")
 
 
 #: what run_study writes into its folder (everything else there is kept: kept_in_study_folder)
@@ -298,8 +326,7 @@ def _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src,
             cluster: _Cluster | None = None) -> StudyResult:
     """Statistics, claims and every file of the study from its rows (the figures partly on
     ``cluster``, see :func:`_write_figures`)."""
-    if stop_reason:
-        print(f"study: {stop_reason}; writing the partial results")
+    pause_here("writing")
     done_keys = {_task_key(r) for r in rows}
     rows += [{**_error_row(t), "status": "not run", "reason": stop_reason}
              for t in tasks if _task_key(t) not in done_keys]
@@ -307,7 +334,10 @@ def _finish(out, st, case_list, names, tasks, rows, stop_reason, n_workers, src,
     stats = case_statistics(rows, case_list, st.realizations)
     readings = evaluate_readings(rows, case_list, st.realizations)
     reading = HEADLINE_READING if readings[HEADLINE_READING]["available"] else "train_induced"
-    res = StudyResult(out_dir=out, settings=st, cases=case_list, rows=rows, stats=stats,
+    n_bad = sum(not is_completed(r["status"]) for r in rows)
+    status, reason = ("interrupted", stop_reason) if stop_reason else \
+        ("failed", f"{n_bad} of {len(rows)} runs failed") if n_bad else ("completed", "")
+    res = StudyResult(out_dir=out, settings=st, cases=case_list, rows=rows, stats=stats, status=status, reason=reason,
                       claims=readings[reading]["claims"], baseline=baseline_statistics(rows, case_list),
                       wall_time=_NAN, workers=min(n_workers, len(tasks)), fmu_dir=src, fmus=guids,
                       readings=readings, claims_reading=reading, refined=refined_values(rows))
@@ -347,6 +377,7 @@ def study_data(res: StudyResult) -> dict:
 
     refined_done = [r for r in res.rows if r.get("variant") == "refined"]
     return {
+        "status": res.status, "reason": res.reason,
         "mode": res.mode, "requested_settings": asdict(res.settings), "wall_time": res.wall_time,
         "workers": res.workers, "fmu_source": str(res.fmu_dir), "fmu_snapshot": res.fmus,
         "run_settings": res.run_settings,

@@ -43,6 +43,11 @@ def cmd_sensitivity(args, security_from_args) -> int:
         print(f"claim ({q.claim}), {q.reading}: most influential {txt}")
     print(f"sensitivity: {res.status} in {res.wall_time:.1f} s on {res.workers} worker(s); report: {res.paths['report.md']}")
     if res.status != "completed":
-        print(f"sensitivity: {res.reason}", file=sys.stderr)
+        asked = Path(args.out) / "sensitivity"
+        kept = f"; {asked} keeps the complete earlier result" if Path(res.out_dir) != asked else ""
+        print(f"sensitivity: {res.reason}; the partial results are in {res.out_dir}{kept}", file=sys.stderr)
         return STOP.exit_code if STOP else 130
+    if STOP:
+        print(f"sensitivity: {STOP.signal} came after the work had finished: the results in {res.out_dir} are "
+              "complete", file=sys.stderr)
     return 0

@@ -10,12 +10,16 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+from orchestrator.cosim.output_dir import INCOMPLETE_SUFFIX
+from orchestrator.cosim.stop import Stopped, pause_here, stop_on_signals
 
 from orchestrator.experiments.sensitivity.claims import QUANTITIES, READINGS, FactorStats, morris_statistics, point_quantities
 from orchestrator.experiments.sensitivity.design import Design, SensitivitySettings, grid_points, morris_design
@@ -179,7 +183,6 @@ def run_sensitivity(out_dir, settings: SensitivitySettings, workers: int | None 
     """
     from contextlib import nullcontext
 
-    from orchestrator.cosim.stop import sigterm_as_interrupt
     from orchestrator.experiments.sensitivity.report import write_outputs
 
     t0 = time.perf_counter()
@@ -200,34 +203,56 @@ def run_sensitivity(out_dir, settings: SensitivitySettings, workers: int | None 
             raise ValueError(f"--workers: {workers!r} must be >= 1")
         ctx = DaskExecutor(workers=n_workers, security=security)
     res = SensitivityResult(out, st, design, [], {}, {}, workers=n_workers)
-    with sigterm_as_interrupt() as stop, ctx as ex:
+    with stop_on_signals() as stop, ctx as ex:
+        if stop:
+            raise Stopped(stop, "before the sensitivity study's runs")
         ev = evaluate or SweepEvaluator(st, fmus, out, ex, progress)
         try:
             morris = ev(design.points + [nominal_values()], "morris")
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # raised by code (signals only set the request)
+            stop.signal = stop.signal or "SIGINT"
             morris = Evaluation([{}] * (len(design.points) + 1), interrupted=True)
+        if stop and not morris.ran and not morris.skipped:
+            raise Stopped(stop, "before a run of the sensitivity study had finished")
         res.evaluations["morris"] = morris
         res.values, res.nominal = morris.values[:-1], morris.values[-1]
+        pause_here("between-phases")
         res.stats = {q.key: morris_statistics(design.problem, design.X,
                                               [v.get(q.key, _NAN) for v in res.values], st.bootstrap, seed=st.seed)
                      for q in QUANTITIES}
-        if morris.interrupted or stop:
-            res.status, res.reason = "interrupted", _stopped(stop, "the Morris runs")
+        if morris.interrupted:
+            res.status, res.reason = "interrupted", _stopped(stop, "during the Morris runs")
+        elif stop:
+            res.status, res.reason = "interrupted", _stopped(stop, "after the Morris runs, before the map runs")
         else:
             try:
                 res.maps = _maps(ev, res)
-            except KeyboardInterrupt:
-                res.status, res.reason = "interrupted", _stopped(stop, "the map runs")
+            except KeyboardInterrupt:  # raised by code
+                stop.signal = stop.signal or "SIGINT"
+                res.status, res.reason = "interrupted", _stopped(stop, "during the map runs")
             if any(m["interrupted"] for m in res.maps.values()):
-                res.status, res.reason = "interrupted", _stopped(stop, "the map runs")
+                res.status, res.reason = "interrupted", _stopped(stop, "during the map runs")
     res.wall_time = time.perf_counter() - t0
+    pause_here("writing")
+    if res.status != "completed" and sensitivity_is_complete(out):
+        # a complete earlier result is kept: the incomplete one goes beside it, replaced whole
+        res.out_dir = out.parent / f"{out.name}{INCOMPLETE_SUFFIX}"
+        shutil.rmtree(res.out_dir, ignore_errors=True)
+        res.out_dir.mkdir(parents=True)
     res.paths.update(write_outputs(res))
     return res
 
 
+def sensitivity_is_complete(folder: Path) -> bool:
+    """True when ``folder`` holds a complete sensitivity result (its sensitivity.json says so)."""
+    try:
+        return json.loads((Path(folder) / "sensitivity.json").read_text(encoding="utf-8")).get("status") == "completed"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def _stopped(stop, what: str) -> str:
-    sig = "SIGTERM" if stop and stop.signal == "SIGTERM" else "Ctrl-C"
-    return f"interrupted ({sig}) during {what}; rerun the same command to resume"
+    return f"{stop.what if stop else 'interrupted'} {what}; rerun the same command to resume"
 
 
 def _maps(ev: Evaluator, res: SensitivityResult) -> dict:

@@ -18,9 +18,10 @@ from orchestrator.experiments.sweep.plots import plot_sweep
 from orchestrator.experiments.sweep.spec import _NAN, _STATUS_COLUMNS, _TIME_COLUMNS, OUTPUTS, SweepSpec
 from orchestrator.experiments.run_task import scenario_dict
 from orchestrator.experiments.sweep.task import remove_stale_stages, run_case_task
-from orchestrator.cosim.results import jsonable
+from orchestrator.cosim.output_dir import INCOMPLETE_SUFFIX
+from orchestrator.cosim.results import is_completed, jsonable
 from orchestrator.cosim.scenario import as_dict
-from orchestrator.cosim.results import is_completed
+from orchestrator.cosim.stop import pause_here, stop_on_signals
 
 
 # --------------------------------------------------------------------------- the sweep (client)
@@ -30,7 +31,8 @@ from orchestrator.cosim.results import is_completed
 class SweepResult:
     """What a call of :func:`run_sweep` did. ``rows``: summary rows of every case recorded so far
     (sweep order); ``ran``/``skipped``/``failed``: case ids run now / completed before / failed
-    now; ``pending``: case ids neither completed nor failed (interrupted); wall_time [s]."""
+    now (not counting the cases a stop interrupted); ``pending``: case ids with no record
+    (not run); wall_time [s]."""
 
     out_dir: Path
     rows: tuple
@@ -83,10 +85,16 @@ def _read_record(out_dir: Path, case_id: str) -> dict | None:
         return None
 
 
-def _write_case(out_dir: Path, case: SweepCase, row: dict, files: dict[str, bytes], extra: dict) -> None:
-    """DIR/cases/<id>/ appears complete or not at all (written aside, then renamed)."""
+def _write_case(out_dir: Path, case: SweepCase, row: dict, files: dict[str, bytes], extra: dict) -> bool:
+    """DIR/cases/<id>/ appears complete or not at all (written aside, then renamed). A case that
+    did not complete never replaces a completed record: it goes to DIR/cases/<id>.incomplete/
+    instead. Returns whether DIR/cases/<id>/ now holds ``row``."""
     cases = out_dir / "cases"
     final = cases / case.case_id
+    if not is_completed(row.get("status")):
+        rec = _read_record(out_dir, case.case_id)
+        if rec is not None and isinstance(rec.get("row"), dict) and is_completed(rec["row"].get("status")):
+            final = cases / f"{case.case_id}{INCOMPLETE_SUFFIX}"
     tmp = cases / f".{case.case_id}.{os.getpid()}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -104,6 +112,7 @@ def _write_case(out_dir: Path, case: SweepCase, row: dict, files: dict[str, byte
         shutil.rmtree(old, ignore_errors=True)
     else:
         os.replace(tmp, final)
+    return final.name == case.case_id
 
 
 def _row(case: SweepCase, status: str, reason: str, outputs: dict | None = None,
@@ -122,8 +131,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
     instead (left open). strict: raise ValueError before running anything if a case is invalid
     (default: record it as failed and go on). force: rerun completed cases too. plots: the
     sweep file's [plots] at the end. on_result(row): called by the client after each case is
-    recorded (a KeyboardInterrupt raised there stops the sweep like Ctrl-C). Ctrl-C stops
-    submitting, cancels pending work, keeps what completed and returns ``interrupted = True``.
+    recorded (a KeyboardInterrupt raised there stops the sweep like Ctrl-C). A signal
+    (SIGINT, SIGTERM, SIGHUP: orchestrator.cosim.stop) stops submitting, ends the cases in
+    flight (their partial results are recorded; on an existing scheduler they are cancelled),
+    keeps what completed, leaves the plots as they were and returns ``interrupted = True``.
     """
     from contextlib import nullcontext
 
@@ -145,11 +156,11 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
 
     rows: dict[str, dict] = {}
     skipped, failed, ran = [], [], []
-    for c in plan.cases:   # what earlier calls recorded; failed cases are shown until they rerun
-        rec = None if force else _read_record(out_dir, c.case_id)
+    for c in plan.cases:   # what earlier calls recorded (shown until a rerun replaces it)
+        rec = _read_record(out_dir, c.case_id)
         if rec is not None and isinstance(rec.get("row"), dict):
             rows[c.case_id] = rec["row"]
-            if is_completed(rec["row"].get("status")):
+            if is_completed(rec["row"].get("status")) and not force:
                 skipped.append(c.case_id)
     for c in plan.invalid:
         row = _row(c, "failed", c.error)
@@ -168,12 +179,12 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
     todo = [c for c in plan.cases if c.error is None and c.case_id not in done_before]
     by_id = {c.case_id: c for c in todo}
     interrupted = False
-    n_bad = 0   # failed in this call
+    n_bad = n_stopped = 0   # not completed / interrupted in this call
     if todo:
         bar = _bar(len(todo), len(skipped), progress)
         try:
             ctx = nullcontext(executor) if executor is not None else DaskExecutor(scheduler, workers, security=security)
-            with ctx as ex:
+            with stop_on_signals() as stop, ctx as ex:
                 # the file bytes travel inside every task (not scattered once): the scheduler keeps
                 # a task's arguments until it has finished, so a worker that replaces a dead one
                 # can run any case
@@ -181,7 +192,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                                          "settings": c.settings},
                                         {role: plan.file_data[p] for role, p in c.files().items()}))
                         for c in todo)
-                with ex.stream(run_case_task, jobs) as stream:
+                with ex.stream(run_case_task, jobs, stop=lambda: bool(stop)) as stream:
                     for oc in stream:
                         case = by_id[oc.key]
                         if oc.ok:
@@ -194,18 +205,24 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                                       if oc.worker_deaths else oc.error)
                             row = _row(case, "failed", reason)
                             files, extra = {"error.txt": f"{reason}\n\n{oc.traceback}".encode()}, {}
-                        _write_case(out_dir, case, row, files, extra)
-                        rows[case.case_id] = row
+                        if _write_case(out_dir, case, row, files, extra):
+                            rows[case.case_id] = row
+                        else:   # the completed record it did not replace
+                            rows[case.case_id] = _read_record(out_dir, case.case_id)["row"]
                         ran.append(case.case_id)
-                        if not is_completed(row["status"]):
+                        if not is_completed(row["status"]) and row["status"] != "interrupted":
                             failed.append(case.case_id)
                         with open(summary_path, "a", encoding="utf-8") as fh:   # the client is the only writer
                             fh.write(_csv_text(columns, [row], header=False))
                             fh.flush()
                         n_bad += not is_completed(row["status"])
+                        n_stopped += row["status"] == "interrupted"
                         _bar_update(bar, len(ran) - n_bad, n_bad, len(todo) - len(ran))
                         if on_result is not None:
                             on_result(row)
+                        if len(ran) == 1:
+                            pause_here("running")
+                interrupted = stream.stopped_early or n_stopped > 0
                 # what a worker killed while running a case left behind (the next case removes it too),
                 # on every worker's host and on this one (the embedded cluster's)
                 ex.on_every_worker(remove_stale_stages)
@@ -217,7 +234,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
                 bar.close()
     write_summary()
     plot_paths: list[Path] = []
-    if plots and spec.plots.enabled and any(is_completed(r["status"]) for r in rows.values()):
+    if plots and not interrupted and spec.plots.enabled and any(is_completed(r["status"]) for r in rows.values()):
+        pause_here("writing")
         plot_paths = plot_sweep(out_dir, spec.plots.outputs, spec.plots.x_axes, spec.plots.group_by or None)
     ordered = tuple(rows[c.case_id] for c in plan.cases if c.case_id in rows)
     pending = tuple(c.case_id for c in plan.cases if c.case_id not in rows)
