@@ -200,8 +200,22 @@ def build_fmu(
     ``default_experiment`` (startTime, stopTime, stepSize [s]; default DEFAULT_EXPERIMENT) is
     written as the DefaultExperiment.
     """
-    script, dest = Path(script).resolve(), Path(dest).resolve()
-    dest.parent.mkdir(parents=True, exist_ok=True)
+    script, final = Path(script).resolve(), Path(dest).resolve()
+    final.parent.mkdir(parents=True, exist_ok=True)
+    # written aside and renamed into place: an FMU in ``dest`` is whole, even if the build is killed
+    dest = final.with_name(f".{final.name}.{os.getpid()}.tmp")
+    try:
+        _build_into(script, dest, packages, config, specs, error_proxy, default_experiment, dependencies)
+        os.replace(dest, final)
+    finally:
+        if dest.exists():
+            dest.unlink()
+    return final
+
+
+def _build_into(script: Path, dest: Path, packages, config, specs, error_proxy, default_experiment,
+                dependencies) -> None:
+    """The build of :func:`build_fmu` into ``dest``."""
     packages = [Path(p).resolve() for p in packages]
     with tempfile.TemporaryDirectory(prefix="railtrack_build_") as tmp:
         tmp = Path(tmp)
@@ -248,7 +262,6 @@ def build_fmu(
                     zout.writestr(name, data)
     if dependencies is not None:
         declare_output_dependencies(dest, dependencies)
-    return dest
 
 
 def fmu_config(fmu: Path) -> dict:

@@ -19,6 +19,9 @@ from pathlib import Path
 from orchestrator.cosim.stop import STOP, Stopped, pause_here, stop_on_signals
 
 DEFAULT_BUILD = Path("build")
+#: the commands that stop at their next safe point on a signal and say so; the others (seconds of
+#: work: build, track-static, materials, export-ssp, fmu-env) finish what they do first
+REPORTS_STOPS = ("run", "study", "sweep")
 DEFAULT_SSP_OUT = Path("build/railtrack.ssp")
 
 
@@ -87,6 +90,8 @@ def _run(args) -> int:
         print(f"vehicle FMU {v['path']}: GUID {v['guid']}, SHA-256 {v['sha256']}")
     for w in s["warnings"]:
         print(f"warning: {w}")
+    for n in s.get("notes", []):
+        print(f"note: {n}")
     if "peak_contact_force" in s:
         print(f"peak contact force {s['peak_contact_force'] / 1e3:.2f} kN, minimum {s['min_contact_force'] / 1e3:.2f} kN, "
               f"dynamic amplification {s['dynamic_amplification']:.3f}")
@@ -246,8 +251,9 @@ def _add_study(subparsers) -> None:
     p.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes (default: os.cpu_count())")
     p.add_argument("--out", default="results/study", metavar="DIR",
                    help="output folder (default: %(default)s; --sensitivity writes into DIR/sensitivity)")
-    p.add_argument("--fmu-dir", default="build", metavar="DIR",
-                   help="folder with track.fmu and vehicle_aln668.fmu, built there if missing (default: %(default)s)")
+    p.add_argument("--fmu-dir", default=None, metavar="DIR",
+                   help="existing folder with track.fmu and vehicle_aln668.fmu, built there if missing or older "
+                        f"than the sources (default: {DEFAULT_BUILD}, created when missing)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--sensitivity", action="store_true",
                    help="Morris screening of the claims over the uncertain inputs (docs/sensitivity.md); "
@@ -261,6 +267,7 @@ def _add_study(subparsers) -> None:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
+    args.fmu_dir = _study_fmu_dir(args.fmu_dir)
     if (args.workers or os.cpu_count() or 1) > 1:  # the workers' fork server imports while this process does
         from orchestrator.experiments.parallel import start_worker_server
 
@@ -364,8 +371,14 @@ def _sweep(args) -> int:
     from orchestrator.experiments.parallel import plain_tcp_warning
 
     spec = load_sweep(Path(args.file))
+    out = Path(args.out) if args.out else Path("results") / "sweep" / spec.name
     try:
         security = _security_from_args(args)
+        _check_sweep_out(out, given=args.out is not None)
+        if args.scheduler is not None and not args.dry_run:
+            from orchestrator.experiments.dask_address import check_scheduler
+
+            check_scheduler(args.scheduler, security)   # a short probe instead of Dask's 60 s timeout
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -376,7 +389,6 @@ def _sweep(args) -> int:
     if any(p.parent == build for p in referenced_fmus(spec)) and stale_fmus(build):
         print("building the FMUs into build/ (missing or older than the installed sources) ...")
         build_all(build)
-    out = Path(args.out) if args.out else Path("results") / "sweep" / spec.name
     if args.dry_run:
         plan = plan_sweep(spec)
         for c in plan.cases:
@@ -439,6 +451,27 @@ def _fmu_env(args) -> int:
     print("# this Python on this machine (e.g. FMUs built elsewhere):")
     print(f"export RAILTRACK_PYTHON={sys.executable}")
     return 0
+
+
+def _check_sweep_out(out: Path, given: bool) -> None:
+    """ValueError when the sweep's output folder is an existing file."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{'--out ' if given else 'the output folder '}{out} is a file, not a folder: "
+                         "choose a folder (a new one, or one of an earlier run of this sweep)")
+
+
+def _study_fmu_dir(given: str | None) -> Path:
+    """The study's FMU folder: build/ (created and built when missing) unless --fmu-dir names one,
+    which must exist (FMUs missing in it are built there)."""
+    if given is None:
+        return DEFAULT_BUILD
+    path = Path(given)
+    if not path.exists():
+        raise ValueError(f"--fmu-dir {path} does not exist: give a folder that holds (or is to hold) track.fmu "
+                         f"and vehicle_aln668.fmu, or leave the option out to use {DEFAULT_BUILD}/")
+    if not path.is_dir():
+        raise ValueError(f"--fmu-dir {path} is a file, not a folder")
+    return path
 
 
 # ------------------------------------------------------------------ securing Dask (sweep, study)
@@ -529,13 +562,23 @@ def main(argv: list[str] | None = None) -> int:
         args = make_parser().parse_args(argv)
         try:
             _check_stop("before the command started")
-            return int(args.func(args) or 0)
+            code = int(args.func(args) or 0)
+            if STOP and args.command not in REPORTS_STOPS:  # seconds of work, finished whole
+                print(f"railtrack {args.command}: {STOP.signal} came while it ran: it finished first",
+                      file=sys.stderr)
+            return code
         except Stopped as exc:
             print(f"railtrack {args.command}: {exc}", file=sys.stderr)
             return exc.exit_code
         except KeyboardInterrupt:  # raised by code, not by a signal
             print(f"railtrack {args.command}: interrupted", file=sys.stderr)
             return 130
+        except OSError as exc:  # 1: the environment failed (disk full, I/O, read-only), 2: a path
+            from orchestrator.cli_errors import os_error_line
+
+            text, code = os_error_line(exc, getattr(args, "out", None))
+            print(f"railtrack: error: {text}", file=sys.stderr)
+            return code
         except Exception as exc:
             from fmpy.fmi1 import FMICallException  # an FMU refused its parameters: its own message is in the text
 

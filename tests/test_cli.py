@@ -39,6 +39,7 @@ fmu = "{fmu_dir / 'track.fmu'}"
 n_sleepers = 60
 [vehicle]
 fmu = "{fmu_dir / 'vehicle_aln668.fmu'}"
+x0 = 15.0                   # in the evaluation zone [11.7, 27.3] m (no wheel over it is a warning)
 [output]
 plots = false
 ''')

@@ -325,13 +325,16 @@ speed = {json.dumps(speeds)}
     return path
 
 
-def _sweep(cfg: Path, out: Path, workers: int, tmp: Path) -> subprocess.Popen:
-    """`railtrack sweep` in a subprocess whose temporary folder is ``tmp``."""
+def _sweep(cfg: Path, out: Path, workers: int, tmp: Path, pause: Path | None = None) -> subprocess.Popen:
+    """`railtrack sweep` in a subprocess whose temporary folder is ``tmp`` (``pause``: the test
+    hook's file; the sweep then waits once its first case is recorded, until it is deleted)."""
     tmp.mkdir(exist_ok=True)
     cmd = [sys.executable, "-m", "orchestrator.cli", "sweep", str(cfg), "--out", str(out),
            "--workers", str(workers), "--quiet", "--no-plots"]
     env = {**os.environ, "TMPDIR": str(tmp), "PYTHONPATH": os.pathsep.join(
         [str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    if pause is not None:
+        env.update(RAILTRACK_PAUSE_AT="running", RAILTRACK_PAUSE_FILE=str(pause))
     return subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -389,14 +392,14 @@ def test_sweep_completes_when_every_worker_is_killed_once(fmu_dir, tmp_path, wor
     a fresh process, the cases that were running run again there, every case completes."""
     speeds = [20.0, 21.0, 22.0, 23.0, 24.0]
     out, tmp = tmp_path / "out", tmp_path / "tmp"
-    proc = _sweep(_sweep_toml(tmp_path / "sweep.toml", fmu_dir, speeds), out, workers, tmp)
-    deadline = time.monotonic() + 120
-    while proc.poll() is None and _rows_written(out) < 1 and time.monotonic() < deadline:
-        time.sleep(0.05)
+    pause = tmp_path / "paused"   # the sweep waits there once its first case is recorded
+    proc = _sweep(_sweep_toml(tmp_path / "sweep.toml", fmu_dir, speeds), out, workers, tmp, pause)
+    _wait_for(pause, proc)
     killed = _worker_processes(proc.pid)
     rows_before_kill = _rows_written(out)
     for p in killed:
         os.kill(p.pid, signal.SIGKILL)
+    pause.unlink()   # the sweep goes on
     text, _ = proc.communicate(timeout=180)
     assert len(killed) == workers and rows_before_kill < len(speeds), "the kill came too late to test anything"
 

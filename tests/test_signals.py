@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from orchestrator.cosim.results import is_completed
 from orchestrator.cosim.stop import PAUSE_AT_ENV, PAUSE_FILE_ENV
 
 pytestmark = pytest.mark.fmu
@@ -104,7 +105,7 @@ def _sweep_status(folder: Path) -> str | None:
         rows = read_summary(folder)
     except (OSError, ValueError):
         return None
-    return "completed" if rows and all(r["status"] == "completed" for r in rows) else "incomplete"
+    return "completed" if rows and all(is_completed(r["status"]) for r in rows) else "incomplete"
 
 
 def _drop_morris_runs(folder: Path) -> None:
@@ -153,8 +154,16 @@ def _launch(cmd: Command, out: Path, phase: str, work: Path) -> tuple[subprocess
     tmp.mkdir()
     env = {**os.environ, PAUSE_AT_ENV: phase, PAUSE_FILE_ENV: str(pause), "TMPDIR": str(tmp)}
     proc = subprocess.Popen(_cli(*cmd.args(out)), cwd=ROOT, env=env, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            preexec_fn=_default_dispositions, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
     return proc, pause, tmp
+
+
+def _default_dispositions() -> None:
+    """In the child: the signals as a terminal's foreground command has them (not ignored, even
+    if this test runs under nohup or as a script's background job)."""
+    for name, _, _ in SIGNALS:
+        signal.signal(getattr(signal, name), signal.SIG_DFL)
 
 
 def _signal_when_paused(proc: subprocess.Popen, pause: Path, name: str, group: bool) -> None:
@@ -264,3 +273,22 @@ def _what(name: str) -> str:
     stop = StopRequest()
     stop.signal = name
     return stop.what
+
+
+def test_a_signal_ignored_when_the_command_starts_stays_ignored(commands, tmp_path):
+    """`nohup railtrack run` (SIGHUP ignored) survives the terminal's SIGHUP and completes; a
+    background job of a script (SIGINT ignored) likewise."""
+    for name in ("SIGHUP", "SIGINT"):
+        work = tmp_path / name
+        work.mkdir()
+        out, pause = work / "out", work / "paused"
+        env = {**os.environ, PAUSE_AT_ENV: "running", PAUSE_FILE_ENV: str(pause)}
+        sig = getattr(signal, name)
+        proc = subprocess.Popen(_cli(*commands["run"].args(out)), cwd=ROOT, env=env,
+                                preexec_fn=lambda s=sig: signal.signal(s, signal.SIG_IGN),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _signal_when_paused(proc, pause, name, group=False)
+        pause.unlink()   # let it go on: had the signal been handled, it would have stopped already
+        stdout, stderr = proc.communicate(timeout=300)
+        assert proc.returncode == 0 and json.loads((out / "summary.json").read_text())["status"] == "completed", \
+            (stdout, stderr)

@@ -333,6 +333,7 @@ def _worker_probe() -> dict:
     import signal as sig
 
     return {"ppid": os.getppid(), "sigint_ignored": sig.getsignal(sig.SIGINT) == sig.SIG_IGN,
+            "sighup_ignored": sig.getsignal(sig.SIGHUP) == sig.SIG_IGN,
             "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"), "modules": sorted(sys.modules),
             "fmu_paths": [p for p in sys.path if os.path.isfile(os.path.join(p, "railtrack_build.json"))]}
 
@@ -340,7 +341,8 @@ def _worker_probe() -> dict:
 def test_embedded_workers_are_forked_from_a_preloaded_server_and_ignore_ctrl_c():
     """Fresh workers come from the fork server (not spawned by this process), start with the
     master's task modules imported and no FMU's own module, ignore SIGINT (Ctrl-C reaches only
-    the client) and have single-threaded BLAS, as spawned workers did."""
+    the client; so does the SIGHUP of a closing terminal) and have single-threaded BLAS, as spawned
+    workers did."""
     from multiprocessing import forkserver
 
     from orchestrator.experiments.parallel import WORKER_PRELOAD, DaskExecutor
@@ -351,9 +353,48 @@ def test_embedded_workers_are_forked_from_a_preloaded_server_and_ignore_ctrl_c()
     server = forkserver._forkserver._forkserver_pid
     for p in probes.values():
         assert p["ppid"] == server != os.getpid()
-        assert p["sigint_ignored"] and p["blas_threads"] == "1" and not p["fmu_paths"]
+        assert p["sigint_ignored"] and p["sighup_ignored"] and p["blas_threads"] == "1" and not p["fmu_paths"]
         assert set(WORKER_PRELOAD) <= set(p["modules"])
         assert not any(m.startswith("railtrack_") for m in p["modules"])  # no FMU's own module
+
+
+def _until_stopped(marker_dir: str, name: str) -> str:
+    """On a worker: note the start in ``marker_dir``, then wait for the worker's stop request."""
+    from orchestrator.cosim.stop import STOP
+
+    if STOP:
+        return "refused"
+    Path(marker_dir, name).write_text("")
+    deadline = time.monotonic() + 60.0
+    while not STOP and time.monotonic() < deadline:
+        time.sleep(0.005)
+    return "ended" if STOP else "timed out"
+
+
+def _stop_requested() -> bool:
+    from orchestrator.cosim.stop import STOP
+
+    return bool(STOP)
+
+
+def test_a_stopped_stream_ends_the_runs_in_flight_keeps_them_and_the_workers_take_new_work():
+    """A stop on the embedded cluster: the workers are asked to end what they run, those outcomes
+    are kept, the last job is never started, and the workers run the next stream normally."""
+    import tempfile
+
+    from orchestrator.experiments.parallel import DaskExecutor, Job
+
+    with tempfile.TemporaryDirectory() as marks, DaskExecutor(workers=2) as ex:
+        both_started = lambda: len(os.listdir(marks)) >= 2   # noqa: E731 - the stop: an event
+        with ex.stream(_until_stopped, [Job(k, (marks, k)) for k in "abc"], stop=both_started) as stream:
+            outs = list(stream)
+        assert stream.stopped_early and {o.key: o.value for o in outs} == {"a": "ended", "b": "ended"}
+        assert sorted(os.listdir(marks)) == ["a", "b"]
+        assert not any(ex.on_every_worker(_stop_requested).values())
+        with ex.stream(_until_stopped, [Job("d", (marks, "d"))], stop=lambda: "d" in os.listdir(marks)) as again:
+            assert [o.value for o in again] == ["ended"]   # started (not refused), then ended
+        with ex.stream(abs, [Job(str(i), (-i,)) for i in range(3)]) as plain:
+            assert sorted(o.value for o in plain) == [0, 1, 2]
 
 
 def _write_pems(sec, folder: Path) -> dict:

@@ -257,6 +257,22 @@ def _read_description(path: Path):
     return md
 
 
+def check_binary(path: Path, model_identifier: str) -> None:
+    """FmuLoadError naming the FMU and the platforms it has binaries for, unless it has the
+    shared library fmpy loads on this machine (``binaries/<platform>/<modelIdentifier><ext>``)."""
+    from fmpy import platform, sharedLibraryExtension
+
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+    if f"binaries/{platform}/{model_identifier}{sharedLibraryExtension}" in names:
+        return
+    platforms = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
+                        and n.split("/")[1] and not n.endswith("/")})
+    has = ("binaries for " + ", ".join(platforms)) if platforms else "no binaries at all"
+    raise FmuLoadError(f"{path} cannot run on this machine ({platform}): it has {has}, and no "
+                       f"binaries/{platform}/{model_identifier}{sharedLibraryExtension}")
+
+
 class FmuSlave:
     """One instantiated co-simulation FMU, driven by name."""
 
@@ -271,6 +287,7 @@ class FmuSlave:
         if built is not None and built != self.guid:
             raise FmuLoadError(f"{self.path}: modelDescription.xml has GUID {self.guid}, but the FMU was built "
                                f"with GUID {built} (its modelDescription was replaced or edited): rebuild it")
+        check_binary(self.path, self.md.coSimulation.modelIdentifier)
         self.unzip_dir = extract(str(self.path))
         self.can_get_set_state = bool(self.md.coSimulation.canGetAndSetFMUstate)
         instantiated = False

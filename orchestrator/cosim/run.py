@@ -150,7 +150,8 @@ def effective_settings(sysf, sc: Scenario, scheme: str, h: float, track_set: dic
     """What the run really used: scheme, communication step [s], speed [m/s], irregularity,
     and every track and vehicle FMU parameter (set values merged over the FMUs' defaults;
     e.g. the track's max_internal_step = h for smooth excitation), with the FMU GUIDs."""
-    out = {"scheme": scheme, "step": h, "speed": sc.speed, "output_interval": sc.output_interval,
+    out = {"scheme": scheme, "step": h, "speed": sc.speed,
+           "output_interval": output_every(sc.output_interval, h) * h,   # the interval recorded, whole steps
            "irregularity": {k: v for k, v in as_dict(sc)["irregularity"].items()}}
     for key, slave, values in (("track", sysf.track, track_set), ("vehicle", sysf.vehicle, vehicle_set)):
         if slave is None:
@@ -158,6 +159,37 @@ def effective_settings(sysf, sc: Scenario, scheme: str, h: float, track_set: dic
         out[key] = parameter_values(slave.md, values)
         out[f"{key}_guid"] = slave.guid
     return out
+
+
+def output_every(interval: float, h: float) -> int:
+    """Communication steps per recorded point: output.interval / h rounded, at least one."""
+    return max(1, int(round(interval / h)))
+
+
+def interval_note(interval: float, h: float) -> str | None:
+    """One line when the recording interval the run uses (a whole number of steps h) is not
+    the one asked for."""
+    every = output_every(interval, h)
+    used = every * h
+    if math.isclose(used, interval, rel_tol=1e-9):
+        return None
+    if interval < h:
+        return (f"output.interval = {interval:g} s is shorter than the step {h:g} s: every step is recorded "
+                f"(every {used:g} s)")
+    return (f"output.interval = {interval:g} s is not a multiple of the step {h:g} s: every {every} steps are "
+            f"recorded (every {used:g} s)")
+
+
+def zone_warning(plan: Plan, speed: float) -> str | None:
+    """One line when no wheel is over the evaluation zone at any time of the planned pass."""
+    start = plan.x0 - plan.offsets
+    end = start + speed * plan.end_time
+    a, b = plan.zone
+    if np.any((start <= b) & (end >= a)):
+        return None
+    return (f"no wheel crossed the evaluation zone [{a:g}, {b:g}] m (the wheels ran over [{float(np.min(start)):g}, "
+            f"{float(np.max(end)):g}] m by t = {plan.end_time:g} s): the zone maxima are those of the static state "
+            f"and of loads outside the zone, not of a pass; lengthen end_time or move vehicle.x0")
 
 
 def ramped(sc: Scenario, base: Profile, x0: float) -> Profile:
@@ -222,7 +254,7 @@ def _run(sc: Scenario, progress: bool, stop: StopRequest) -> Result:
 
 def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, scheme, h) -> Result:
     wall0 = time.perf_counter()
-    recorder = None
+    recorder = plan = None
     vehicle_set, track_set = dict(sc.vehicle_parameters), dict(sc.track_parameters)
     status, reason = "completed", ""
     calls0, steps0, stepping0 = 0, 0, None
@@ -245,7 +277,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
                     f"the {scheme.name} scheme rolls the FMUs back every step, but " + "; ".join(problems)
                     + ": give the FMU a full state (pythonfmu: build with --handle-state and save the whole model "
                       "in its state), or run with --scheme extrapolated")
-        every = max(1, int(round(sc.output_interval / h)))
+        every = output_every(sc.output_interval, h)
         recorder = Recorder(sysf.n, plan.n_steps // every + 1, every)
         monitor = ContactMonitor(sysf.n)
         recorder.record(sysf.time, P, itf, sysf.probes())
@@ -293,6 +325,9 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
     if recorder is not None and sysf.k > steps0:  # FMI calls per communication step while stepping
         fmi_calls["per_step"] = (fmi_calls["total"] - calls0) / (sysf.k - steps0)
     warnings = list(sysf.warnings) + (scheme.warnings() if recorder is not None else [])
+    warnings += [w for w in (zone_warning(plan, sc.speed) if plan is not None else None,) if w]
+    # what the run did otherwise than asked without changing its results (not warnings)
+    notes = [n for n in (interval_note(sc.output_interval, h),) if n]
     if status == "completed" and warnings:
         status = "completed_with_warnings"
     try:
@@ -300,7 +335,7 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
     except Exception:  # noqa: BLE001
         envelopes = {}
     summary = {
-        "status": status, "reason": reason, "stop_signal": stop.signal, "warnings": warnings,
+        "status": status, "reason": reason, "stop_signal": stop.signal, "warnings": warnings, "notes": notes,
         "scenario": as_dict(sc), "scheme": scheme.name, "step": h,
         "continuous_loads": {"track": sysf.track_ramps, "vehicle": sysf.vehicle_ramps},
         "simulated_time": sysf.time, "wall_time": wall,

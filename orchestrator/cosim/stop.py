@@ -14,7 +14,8 @@ client to stop its run).
 :func:`pause_here` is the test hook: ``RAILTRACK_PAUSE_AT=point[,point...]`` makes the command
 process (the one that called :func:`stop_on_signals` in its main thread) write
 ``RAILTRACK_PAUSE_FILE`` when it reaches a named point (:data:`PAUSE_POINTS`) and wait there
-until a signal arrives, so a test sends its signal in a known phase without timing anything.
+until a signal arrives (or the test deletes the file), so a test acts in a known phase without
+timing anything.
 """
 from __future__ import annotations
 
@@ -82,14 +83,22 @@ def request_stop(name: str = "SIGTERM") -> None:
         STOP.signal = name
 
 
+def clear_request() -> None:
+    """Withdraw the request (a worker whose runs were ended, ready for the next ones)."""
+    STOP.clear()
+
+
 @contextmanager
 def stop_on_signals():
-    """Route SIGINT/SIGTERM/SIGHUP to :data:`STOP` while the block runs (clears a previous request)."""
-    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGTERM) is _handler:
+    """Route SIGINT/SIGTERM/SIGHUP to :data:`STOP` while the block runs (clears a previous request;
+    a signal ignored when the block starts stays ignored)."""
+    if threading.current_thread() is not threading.main_thread() or _handler in map(signal.getsignal, _SIGNALS):
         yield STOP  # another thread's, or nested in an outer block that keeps the request
         return
     STOP.clear()
-    old = {s: signal.signal(s, _handler) for s in _SIGNALS}
+    # a signal the command was started with ignored stays ignored: `nohup` (SIGHUP), a background
+    # job of a script (SIGINT) asked for that, as Python's own Ctrl-C handling respects
+    old = {s: signal.signal(s, _handler) for s in _SIGNALS if signal.getsignal(s) is not signal.SIG_IGN}
     _state["command_pid"], _state["paused"] = os.getpid(), set()
     try:
         yield STOP
@@ -129,8 +138,9 @@ class Stopped(Exception):
 
 def pause_here(point: str) -> None:
     """The test hook (module docstring): at a point named in ``RAILTRACK_PAUSE_AT``, write
-    ``RAILTRACK_PAUSE_FILE`` (the point's name) and wait until a signal has arrived (at most
-    :data:`PAUSE_TIMEOUT`); once per point and process; nothing otherwise."""
+    ``RAILTRACK_PAUSE_FILE`` (the point's name) and wait until a signal has arrived or the file
+    has been deleted (the test lets the command go on; at most :data:`PAUSE_TIMEOUT`); once per
+    point and process; nothing otherwise."""
     if point not in PAUSE_POINTS:
         raise ValueError(f"unknown pause point {point!r}; known: {', '.join(PAUSE_POINTS)}")
     if not pause_enabled(point):
@@ -143,5 +153,5 @@ def pause_here(point: str) -> None:
             f.write(point)
         os.replace(tmp, path)
     deadline = time.monotonic() + PAUSE_TIMEOUT
-    while not STOP and time.monotonic() < deadline:
+    while not STOP and time.monotonic() < deadline and (not path or os.path.exists(path)):
         time.sleep(0.005)

@@ -14,8 +14,9 @@ from __future__ import annotations
 import re
 import socket
 import ssl
+from concurrent.futures import ThreadPoolExecutor
 
-__all__ = ["PROBE_TIMEOUT", "SchedulerError", "check_scheduler", "check_tls_files", "connect_error"]
+__all__ = ["PROBE_TIMEOUT", "SchedulerError", "check_scheduler", "check_tls_files", "connect_client", "connect_error"]
 
 #: seconds the TCP connect, and then Dask's handshake, may take
 PROBE_TIMEOUT = 5.0
@@ -85,10 +86,12 @@ def connect_error(address: str, reason: object) -> SchedulerError:
     return SchedulerError(f"cannot connect to the Dask scheduler at {address} ({text})")
 
 
-def check_scheduler(address: str, security=None, timeout: float = PROBE_TIMEOUT) -> None:
+def check_scheduler(address: str, security=None, timeout: float | None = None) -> None:
     """SchedulerError (one line) unless a Dask scheduler answers at ``address`` within
-    ``timeout`` seconds (TCP connect, then Dask's handshake with ``security``, else Dask's
-    configuration). A tls:// address needs ``security`` or Dask's TLS configuration."""
+    ``timeout`` seconds each (default :data:`PROBE_TIMEOUT`; TCP connect, then Dask's handshake
+    with ``security``, else Dask's configuration). A tls:// address needs ``security`` or
+    Dask's TLS configuration."""
+    timeout = PROBE_TIMEOUT if timeout is None else float(timeout)
     from distributed.comm.addressing import parse_address
 
     scheme = parse_address(address)[0]
@@ -124,8 +127,9 @@ def _handshake(address: str, security, timeout: float) -> None:
         comm = await asyncio.wait_for(connect(address, timeout=timeout, **args), timeout)
         await comm.close()
 
-    try:
-        asyncio.run(probe())
+    try:   # in a thread of its own: the caller may be inside a running event loop (a notebook)
+        with ThreadPoolExecutor(1) as pool:
+            pool.submit(asyncio.run, probe()).result()
     except (asyncio.TimeoutError, TimeoutError):
         raise connect_error(address, f"no Dask handshake within {timeout:g} s: is it a Dask scheduler, "
                                      f"and does it speak {address.split('://', 1)[0]}://?") from None
@@ -133,14 +137,19 @@ def _handshake(address: str, security, timeout: float) -> None:
         raise connect_error(address, f"TLS: {_ssl_reason(exc)}") from None
     except (OSError, TypeError, ValueError) as exc:
         scheme = address.split("://", 1)[0] if "://" in address else "tcp"
-        raise connect_error(address, f"{_ssl_reason(exc)}; does the scheduler speak {scheme}://?") from None
+        reason = _ssl_reason(exc)
+        hint = "" if "certificate" in reason.lower() else f"; does the scheduler speak {scheme}://?"
+        raise connect_error(address, reason + hint) from None
 
 
 def connect_client(address: str, workers: int | None, timeout: float, security=None):
     """A ``distributed.Client`` of the scheduler at ``address`` (waiting for ``workers``
-    workers when given); SchedulerError (one line) when the connection or the wait fails."""
+    workers when given); SchedulerError (one line) when the connection or the wait fails.
+    Probed first (:func:`check_scheduler`): Dask's client waits for the handshake of a peer
+    that accepts the connection without a bound."""
     from distributed import Client
 
+    check_scheduler(address, security, timeout=min(float(timeout), PROBE_TIMEOUT))
     try:
         client = Client(address, timeout=timeout, security=security)
     except (OSError, TypeError) as exc:   # OSError covers Dask's connect timeout
@@ -150,7 +159,7 @@ def connect_client(address: str, workers: int | None, timeout: float, security=N
             client.wait_for_workers(workers, timeout=timeout)
         except (OSError, TimeoutError) as exc:
             client.close()
-            raise SchedulerError(f"the Dask scheduler at {address}: --workers {workers} waits for {workers} "
-                                 f"workers, but {str(exc).strip() or f'they did not come within {timeout:g} s'}") \
-                from None
+            said = f" ({str(exc).strip()})" if str(exc).strip() else ""
+            raise SchedulerError(f"--workers {workers}: the Dask scheduler at {address} did not get {workers} "
+                                 f"workers within {timeout:g} s{said}") from None
     return client

@@ -47,7 +47,7 @@ from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
-from orchestrator.cosim.stop import STOP, pause_here, request_stop
+from orchestrator.cosim.stop import STOP, clear_request, pause_here, request_stop
 
 __all__ = ["ALLOWED_FAILURES", "Job", "Outcome", "DaskExecutor", "TaskStream", "default_workers", "tls_security",
            "plain_tcp_warning", "start_worker_server", "WORKER_PRELOAD"]
@@ -74,12 +74,16 @@ _PRE_SPAWN_ENV = {"MALLOC_TRIM_THRESHOLD_": "65536", "OMP_NUM_THREADS": "1", "MK
 def tls_security(ca_file: str, cert: str, key: str | None = None):
     """Dask Security for mutual TLS: the CA that signed the cluster's certificates, and this
     client's certificate and key (key None: inside the cert file). Encryption is required.
-    FileNotFoundError naming the option of a missing file."""
+    FileNotFoundError naming the option of a missing file; ValueError naming the option of a
+    file that is not a PEM certificate or key (:func:`~orchestrator.experiments.dask_address.check_tls_files`)."""
     from distributed.security import Security
+
+    from orchestrator.experiments.dask_address import check_tls_files
 
     for option, path in (("--tls-ca-file", ca_file), ("--tls-cert", cert), ("--tls-key", key)):
         if path is not None and not os.path.isfile(path):
             raise FileNotFoundError(f"{option} {path}: no such file")
+    check_tls_files(ca_file, cert, key)
     return Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key,
                     tls_scheduler_cert=cert, tls_scheduler_key=key, tls_worker_cert=cert, tls_worker_key=key,
                     require_encryption=True)
@@ -238,7 +242,9 @@ class DaskExecutor:
         embedded = self.cluster is not None
         on_stop = (lambda: self.on_every_worker(functools.partial(request_stop, STOP.signal or "SIGTERM"))) \
             if embedded else None
-        return TaskStream(self._client(), fn, jobs, window, stop=stop, on_stop=on_stop, drain=embedded)
+        after_stop = (lambda: self.on_every_worker(clear_request)) if embedded else None
+        return TaskStream(self._client(), fn, jobs, window, stop=stop, on_stop=on_stop, after_stop=after_stop,
+                          drain=embedded)
 
     def _client(self):
         if self.client is None:
@@ -259,14 +265,14 @@ class TaskStream:
     ``stop()`` (polled while waiting, every :data:`POLL` s) ends the stream: nothing more is
     submitted, the outcomes already there are yielded, ``on_stop()`` is called once (e.g. to ask
     the workers to end their runs), and with ``drain`` the tasks in flight are waited for (at
-    most ``drain_timeout`` s) and yielded too; the rest is cancelled and :attr:`stopped_early`
-    is set. Before the last job is submitted the test hook ``last-run`` may pause
+    most ``drain_timeout`` s) and yielded too; the rest is cancelled, ``after_stop()`` is called
+    (the workers take new runs again) and :attr:`stopped_early` is set. Before the last job is submitted the test hook ``last-run`` may pause
     (``orchestrator.cosim.stop.pause_here``).
     """
 
     def __init__(self, client, fn: Callable, jobs: Iterable[Job], window: int | None = None,
                  stop: Callable[[], bool] | None = None, on_stop: Callable[[], None] | None = None,
-                 drain: bool = False, drain_timeout: float = 60.0):
+                 after_stop: Callable[[], None] | None = None, drain: bool = False, drain_timeout: float = 60.0):
         self._client = client
         self._fn = fn
         self._jobs = iter(jobs)
@@ -275,7 +281,7 @@ class TaskStream:
         self._token = uuid.uuid4().hex[:8]
         self._pending: dict = {}   # dask key -> (future, job), in submission order
         self._stopped = False
-        self._stop, self._on_stop = stop, on_stop
+        self._stop, self._on_stop, self._after_stop = stop, on_stop, after_stop
         self._drain, self._drain_timeout = bool(drain), float(drain_timeout)
         self.stopped_early = False
 
@@ -358,7 +364,8 @@ class TaskStream:
     def _wind_down(self) -> Iterator[Outcome]:
         """After a stop: nothing more is submitted; what finished, or (drain) finishes, is yielded."""
         self._stopped = self.stopped_early = True
-        if self._on_stop is not None and self._pending:
+        asked = self._on_stop is not None and bool(self._pending)
+        if asked:
             try:
                 self._on_stop()
             except Exception:  # noqa: BLE001 - best effort: the tasks in flight are then cancelled
@@ -370,6 +377,11 @@ class TaskStream:
                 break
             yield self._take(fut)
         self.cancel()
+        if asked and self._after_stop is not None:
+            try:
+                self._after_stop()   # the workers take new runs again
+            except Exception:  # noqa: BLE001
+                pass
 
 
 #: how often a waiting stream checks its stop request [s]

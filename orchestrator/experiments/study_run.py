@@ -202,10 +202,12 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
 
     The study is written into a hidden sibling of ``out_dir`` (locked against a second study
     into the same folder, ``orchestrator.cosim.output_dir.ResultsFolder``) and renamed into
-    place when its files are written, also after an interruption (the partial results) or an
-    error after the runs: ``out_dir`` holds the previous study whole until then, and what
-    the study does not write there (:func:`kept_in_study_folder`, e.g. a sensitivity study's
-    ``sensitivity/``) is kept.
+    place when its files are written: ``out_dir`` holds the previous study whole until then, and
+    what the study does not write there (:func:`kept_in_study_folder`, e.g. a sensitivity
+    study's ``sensitivity/``) is kept. An incomplete study (stopped by a signal, a failed run, an
+    error after the runs) never replaces a complete one (:func:`study_is_complete`): it goes to
+    ``<out_dir>.incomplete`` (``res.out_dir`` says where it went). A signal before any run
+    finished raises :class:`orchestrator.cosim.stop.Stopped` and writes nothing.
     """
     from dataclasses import replace
 

@@ -57,8 +57,7 @@ def oversubscription_warning(workers: int, cores: int) -> str | None:
     if workers <= cores:
         return None
     return (f"warning: {workers} worker processes on {cores} core(s): each run holds a core while it steps, so "
-            f"the runs share the cores (no faster than {cores} workers) and every worker process takes its own "
-            f"memory; starting {workers} workers as asked")
+            f"the runs share the cores (no faster than {cores} workers) and every process takes its own memory")
 
 
 def warn_oversubscription(workers: int) -> None:

@@ -235,6 +235,8 @@ def export_ssp(out: Path = Path("build/railtrack.ssp"), scenario: Scenario | Non
     if not (math.isfinite(step) and step > 0):
         raise ValueError(f"step = {step!r} s must be > 0")
     out = Path(out)
+    if out.is_dir():
+        raise ValueError(f"--out {out} is a folder: the SSP package is one file (e.g. --out {out / 'railtrack.ssp'})")
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="railtrack_ssp_") as tmp:
         # build first: loading pythonfmu FMUs in this process may shadow the packages the builder bundles
@@ -260,13 +262,18 @@ def export_ssp(out: Path = Path("build/railtrack.ssp"), scenario: Scenario | Non
         ssd = system_structure_xml("railtrack", sources, variables, connections(n, force_rates), observed_outputs(n), bound,
                                    0.0, t_stop, step, f"track + vehicle + contact; case {case}: {desc}")
         tmp_out = out.with_suffix(out.suffix + ".part")
-        with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("SystemStructure.ssd", ssd)
-            for comp in COMPONENTS:
-                z.write(paths[comp], sources[comp])
-            for name, data in files.items():
-                z.writestr(name, data)
-        tmp_out.replace(out)
+        try:   # written aside and renamed into place; nothing is left behind on any failure
+            with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
+                z.writestr("SystemStructure.ssd", ssd)
+                for comp in COMPONENTS:
+                    z.write(paths[comp], sources[comp])
+                for name, data in files.items():
+                    z.writestr(name, data)
+            tmp_out.replace(out)
+        except BaseException:
+            if tmp_out.is_file():
+                tmp_out.unlink()
+            raise
     return out
 
 

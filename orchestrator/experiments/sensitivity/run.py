@@ -178,8 +178,11 @@ def run_sensitivity(out_dir, settings: SensitivitySettings, workers: int | None 
     workers: Dask worker processes (default: one per core); fmu_dir: folder with track.fmu and
     vehicle_aln668.fmu (default ``build/``, built there if missing, copied to ``out_dir/fmus``);
     security: for the local cluster; evaluate: a stand-in for the runs (tests: an analytic
-    function of the points), else the sweep engine. Ctrl-C or SIGTERM: the runs done are kept
-    (a rerun resumes), the files are written from the complete trajectories, no maps.
+    function of the points), else the sweep engine. A signal (SIGINT, SIGTERM, SIGHUP; read
+    between the phases too): the runs done are kept (a rerun resumes), the files are written
+    from the complete trajectories, no maps, into ``<out_dir>.incomplete`` if ``out_dir`` holds
+    a complete result (:func:`sensitivity_is_complete`); before any run finished it raises
+    :class:`orchestrator.cosim.stop.Stopped` and writes no result file.
     """
     from contextlib import nullcontext
 
