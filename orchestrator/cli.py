@@ -286,7 +286,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         _check_stop("before the study")
         res = run_study(Path(args.out), quick=args.quick, realizations=args.realizations, workers=args.workers,
                         progress=not args.quiet, fmu_dir=Path(args.fmu_dir), security=security)
-    except (ValueError, OSError) as exc:
+    except ValueError as exc:   # an OSError goes to main(): 1 when the machine failed (disk full), else 2
         print(f"error: the study could not run: {exc}", file=sys.stderr)
         return 2
     print(claims_text(res.claims, res.claims_reading))

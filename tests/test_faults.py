@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from fmu_common.build import build_fmu, package_dir
+from orchestrator.cosim.results import is_completed
 from orchestrator.experiments.parallel import ALLOWED_FAILURES
 from orchestrator.experiments.sweep import read_summary
 from orchestrator.experiments.sweep.task import STAGE_PREFIX, remove_stale_stages
@@ -405,7 +406,8 @@ def test_sweep_completes_when_every_worker_is_killed_once(fmu_dir, tmp_path, wor
 
     assert proc.returncode == 0, text
     rows = read_summary(out)
-    assert len(rows) == len(speeds) and all(r["status"] == "completed" for r in rows), rows
+    # (completed with the warning that no wheel is over the zone: the bogies straddle it)
+    assert len(rows) == len(speeds) and all(is_completed(r["status"]) for r in rows), rows
     # the cases recorded after the kill ran on the replacement processes
     pids = {json.loads((out / "cases" / r["case_id"] / "case.json").read_text())["worker"].rsplit(":", 1)[1]
             for r in rows}
@@ -429,7 +431,7 @@ def test_case_that_kills_every_worker_is_failed_with_a_reason_and_the_others_com
     assert proc.returncode == 1, text
     rows = {float(r["speed"]): r for r in read_summary(out)}
     assert sorted(rows) == [20.0, 21.0, 23.0, 24.0]
-    assert [rows[v]["status"] for v in (20.0, 21.0)] == ["completed", "completed"]
+    assert all(is_completed(rows[v]["status"]) for v in (20.0, 21.0))
     died = rows[23.0]
     assert died["status"] == "failed"
     assert died["reason"].startswith(f"worker died {ALLOWED_FAILURES + 1} times while running this case"), died

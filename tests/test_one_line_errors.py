@@ -341,7 +341,8 @@ def test_interval_notes_only_when_the_interval_differs():
     from orchestrator.cosim.run import interval_note, output_every
 
     assert interval_note(5e-4, 1e-4) is None and output_every(5e-4, 1e-4) == 5
-    assert "shorter than the step 0.002 s: every step is recorded" in interval_note(5e-4, 2e-3)
+    # less than a step: every step is recorded, the finest there is (the default under the 2 ms step)
+    assert interval_note(5e-4, 2e-3) is None and output_every(5e-4, 2e-3) == 1
     assert "every 2 steps are recorded (every 0.004 s)" in interval_note(3e-3, 2e-3)
 
 

@@ -494,3 +494,24 @@ def test_stream_submits_the_next_task_before_it_fetches_a_finished_ones_result(e
         values = sorted(o.value for o in stream)
     assert values == [0, 1, 2, 3, 4]
     assert in_flight == [2, 2, 2, 1, 0]
+
+
+def test_a_result_lost_with_its_worker_is_waited_for_not_reported_as_an_error():
+    """A future that finished, then lost its result with the worker that held it ('lost', being
+    computed again elsewhere): its outcome is the recomputed value, not 'NoneType: None'."""
+    from orchestrator.experiments.parallel import Outcome, _outcome
+
+    class LostThenRecomputed:
+        status = "lost"
+
+        def result(self):
+            self.status = "finished"
+            return 42
+
+        def exception(self):
+            return None
+
+        def traceback(self):
+            return None
+
+    assert _outcome(LostThenRecomputed(), "k") == Outcome("k", value=42)

@@ -168,14 +168,12 @@ def output_every(interval: float, h: float) -> int:
 
 def interval_note(interval: float, h: float) -> str | None:
     """One line when the recording interval the run uses (a whole number of steps h) is not
-    the one asked for."""
+    the one asked for; none when it asked for less than a step (every step is recorded, the
+    finest there is: the default output.interval under the default 2 ms step)."""
     every = output_every(interval, h)
     used = every * h
-    if math.isclose(used, interval, rel_tol=1e-9):
+    if math.isclose(used, interval, rel_tol=1e-9) or interval < h:
         return None
-    if interval < h:
-        return (f"output.interval = {interval:g} s is shorter than the step {h:g} s: every step is recorded "
-                f"(every {used:g} s)")
     return (f"output.interval = {interval:g} s is not a multiple of the step {h:g} s: every {every} steps are "
             f"recorded (every {used:g} s)")
 

@@ -331,7 +331,7 @@ class TaskStream:
 
         while True:
             for fut, _ in self._pending.values():
-                if fut.done():
+                if fut.done() and fut.status in _SETTLED:
                     return fut
             if deadline is None and self._stop is not None and self._stop():
                 return None
@@ -386,6 +386,8 @@ class TaskStream:
 
 #: how often a waiting stream checks its stop request [s]
 POLL = 0.1
+#: the statuses of a future that has an outcome (a finished one may still be lost with its worker)
+_SETTLED = ("finished", "error", "cancelled")
 
 
 def start_worker_server() -> bool:
@@ -485,11 +487,14 @@ def _terminal_signals_ignored_in_children():
 def _outcome(fut, key: str) -> Outcome:
     from distributed import KilledWorker
 
-    if fut.status == "finished":
+    if fut.status not in ("error", "cancelled"):
+        # finished, or lost since (the worker holding the result died) and being computed again
+        # on another worker: result() waits for that
         try:
             return Outcome(key, value=fut.result())
         except Exception as exc:  # noqa: BLE001 - e.g. the result could not be deserialised
-            return Outcome(key, error=f"{type(exc).__name__}: {exc}", traceback=tb_module.format_exc())
+            if fut.status != "error":
+                return Outcome(key, error=f"{type(exc).__name__}: {exc}", traceback=tb_module.format_exc())
     try:
         exc = fut.exception()
         trace = "".join(tb_module.format_tb(fut.traceback())) if fut.traceback() is not None else ""

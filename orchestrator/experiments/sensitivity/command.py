@@ -34,7 +34,7 @@ def cmd_sensitivity(args, security_from_args) -> int:
         security = security_from_args(args)
         res = run_sensitivity(Path(args.out) / "sensitivity", st, workers=args.workers,
                               progress=not args.quiet, fmu_dir=Path(args.fmu_dir), security=security)
-    except (ValueError, OSError) as exc:
+    except ValueError as exc:   # an OSError goes to the command line's handler (its exit code)
         print(f"error: {exc}", file=sys.stderr)
         return 2
     for q in QUANTITIES:
