@@ -245,6 +245,8 @@ def test_a_signal_in_any_phase_keeps_the_complete_earlier_result(commands, key, 
             assert _files(result, top_only=key == "study --sensitivity") == before, what
             assert f"the partial results are in {incomplete}" in lines[-1], what
             assert cmd.status(incomplete) == "interrupted", what
+            if key == "study":   # the report says so first
+                assert "**Incomplete study (interrupted)" in (incomplete / "report.md").read_text()
             if key.startswith("run"):
                 s = json.loads((incomplete / "summary.json").read_text())
                 assert s["stop_signal"] == name and 0 < s["simulated_time"] < 0.2, s["reason"]

@@ -181,7 +181,7 @@ class DaskExecutor:
                 # forked workers inherit the fork server's ignored SIGINT and SIGHUP; spawned ones
                 # need them ignored here while they start (a signal in that window is lost)
                 forked = start_worker_server()
-                warn_oversubscription(self.workers or default_workers())
+                warn_oversubscription(self.workers or default_workers(), default_workers())
                 with _forked_workers(), nullcontext() if forked else _terminal_signals_ignored_in_children(), \
                         _without_fmu_paths():
                     self.cluster = LocalCluster(
@@ -266,8 +266,8 @@ class TaskStream:
     submitted, the outcomes already there are yielded, ``on_stop()`` is called once (e.g. to ask
     the workers to end their runs), and with ``drain`` the tasks in flight are waited for (at
     most ``drain_timeout`` s) and yielded too; the rest is cancelled, ``after_stop()`` is called
-    (the workers take new runs again) and :attr:`stopped_early` is set. Before the last job is submitted the test hook ``last-run`` may pause
-    (``orchestrator.cosim.stop.pause_here``).
+    (the workers take new runs again) and :attr:`stopped_early` is set. Before the last job is
+    submitted the test hook ``last-run`` may pause (``orchestrator.cosim.stop.pause_here``).
     """
 
     def __init__(self, client, fn: Callable, jobs: Iterable[Job], window: int | None = None,
@@ -330,11 +330,11 @@ class TaskStream:
         from distributed import wait
 
         while True:
+            if deadline is None and self._stop is not None and self._stop():
+                return None
             for fut, _ in self._pending.values():
                 if fut.done() and fut.status in _SETTLED:
                     return fut
-            if deadline is None and self._stop is not None and self._stop():
-                return None
             if deadline is not None and time.monotonic() > deadline:
                 return None
             try:

@@ -739,9 +739,11 @@ def self_weight_estimate(rows: list[dict], cases: list[Case]) -> dict[str, dict]
 
 
 def settings_by_run(rows: list[dict], variant: str = "standard") -> dict[str, dict]:
-    """{run label: run_settings} of the runs of one variant that recorded their settings."""
+    """{run label: run_settings} of the completed runs of one variant that recorded their settings
+    (what the statistics are from; a run that was stopped ran only part of its pass)."""
     return {run_label(r["case"], r["realization"] if r["realization"] is not None else 0, r.get("variant", "standard")):
-            r["settings"] for r in rows if r.get("settings") and r.get("variant", "standard") == variant}
+            r["settings"] for r in rows if r.get("settings") and r.get("variant", "standard") == variant
+            and is_completed(r.get("status"))}
 
 
 def _key(v):

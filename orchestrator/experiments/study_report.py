@@ -742,6 +742,10 @@ def write_report(res, path: Path) -> Path:
              "with Bituminous Sub-Ballast Layer* run as a co-simulation of the track and ALn 668 FMUs. "
              "[paper] = that paper; other sources: `docs/references.md`. How it is run and judged: "
              "`docs/study.md`.", ""]
+    if res.status != "completed":   # the answer first: what this study is not
+        lines += [f"**Incomplete study ({res.status}): {res.reason}.** The tables, figures and claims below "
+                  "are from the runs that completed (section 'Runs' lists every run); the same command run "
+                  "again gives the complete study.", ""]
     lines += _scenario_section(res)
     lines += _inputs_section(res)
     lines += _results_section(res)

@@ -60,10 +60,8 @@ def oversubscription_warning(workers: int, cores: int) -> str | None:
             f"the runs share the cores (no faster than {cores} workers) and every process takes its own memory")
 
 
-def warn_oversubscription(workers: int) -> None:
-    """Print :func:`oversubscription_warning` for this machine's cores on stderr."""
-    from orchestrator.experiments.parallel import default_workers
-
-    text = oversubscription_warning(workers, default_workers())
+def warn_oversubscription(workers: int, cores: int) -> None:
+    """Print :func:`oversubscription_warning` on stderr."""
+    text = oversubscription_warning(workers, cores)
     if text:
         print(text, file=sys.stderr, flush=True)
