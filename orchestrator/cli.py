@@ -32,6 +32,16 @@ def _case_names() -> tuple[str, ...]:
     return tuple(tc.ssp_name for tc in PAPER_CASES)
 
 
+def _version() -> str:
+    """The installed package's version ('unknown' when run from a tree that is not installed)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("railtrack-cosim")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
 def _check_stop(what: str) -> None:
     """Raise :class:`Stopped` when a signal has arrived (``what``: 'before the run', ...)."""
     if STOP:
@@ -502,6 +512,7 @@ def _security_from_args(args: argparse.Namespace):
 # ------------------------------------------------------------------ the parser
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="railtrack", description="Train-track co-simulation with FMUs")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     b = sub.add_parser("build", help="build the FMUs into build/")

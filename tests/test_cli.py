@@ -67,3 +67,12 @@ def test_run_command_reports_bad_input_without_a_traceback(tmp_path, capsys):
     cfg.write_text('schme = "jacobi"\n')
     assert main(["run", "--config", str(cfg)]) == 2
     assert "did you mean 'scheme'" in capsys.readouterr().err
+
+
+def test_version_prints_the_installed_package_version(capsys):
+    from importlib import metadata
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"railtrack {metadata.version('railtrack-cosim')}"

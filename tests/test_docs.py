@@ -83,6 +83,7 @@ ORGANISATION = [
     re.compile(r"\bissue[ ]#\d+", re.IGNORECASE),
     re.compile(r"project bri[e]f", re.IGNORECASE),
     re.compile(r"\bthe lea[d]\b"),
+    re.compile(r"\bthe issu[e]\b", re.IGNORECASE),
 ]
 
 
@@ -101,4 +102,16 @@ PAPER_AS_SEED = [
 
 def test_the_paper_is_not_called_the_seed():
     hits = _lines_matching(PAPER_AS_SEED)
+    assert not hits, "\n".join(hits)
+
+
+# the docs say what is true now; history (which commit did what) lives in git
+COMMIT_HASH = re.compile(r"(?<![0-9a-f-])(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,12}(?![0-9a-f-])")
+
+
+def test_the_docs_name_no_commits():
+    docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
+            *sorted(p for p in ROOT.glob("*/README.md") if p.parent.name not in ("bench", "build"))]
+    hits = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}" for p in docs
+            for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1) if COMMIT_HASH.search(line)]
     assert not hits, "\n".join(hits)
