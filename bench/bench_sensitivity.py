@@ -51,7 +51,7 @@ def main() -> int:
     from orchestrator.experiments.sensitivity.design import grid_points, morris_design, sensitivity_settings
     from orchestrator.experiments.sensitivity.factors import factor, nominal_values
     from orchestrator.experiments.sensitivity.run import SweepEvaluator
-    from orchestrator.experiments.study_run import snapshot_fmus
+    from orchestrator.experiments.fmu_snapshot import snapshot_fmus
 
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-sensitivity-"))
     pairs = []

@@ -56,3 +56,69 @@ def test_the_study_definitions_do_not_import_their_report_or_runner():
                    for n in names), names
     names = {t for _, t in _imports(ROOT / "orchestrator" / "experiments" / "study_report.py")}
     assert not any(n.startswith("orchestrator.experiments.study_run") for n in names), names
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """{module: the project modules it imports}, imports inside functions included (an import
+    deferred into a function still ties the two modules together)."""
+    mods = {}
+    for pkg in ("fmu_common", "fmu_track", "fmu_vehicle", "fmu_contact", "orchestrator"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            mods[".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")] = path
+
+    def resolve(name: str) -> str | None:
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph = {}
+    for mod, path in mods.items():
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                deps.update(resolve(a.name) for a in node.names)
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:   # relative: from the module's package
+                    pkg = mod.split(".")[: len(mod.split(".")) - node.level + (path.name == "__init__.py")]
+                    base = ".".join(pkg + ([node.module] if node.module else []))
+                deps.update(resolve(f"{base}.{a.name}") if f"{base}.{a.name}" in mods else resolve(base)
+                            for a in node.names)
+        graph[mod] = {d for d in deps if d and d != mod}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while not comp or comp[-1] != v:
+                comp.append(stack.pop())
+                on.discard(comp[-1])
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycle_not_even_through_imports_inside_functions():
+    assert _cycles(_module_graph()) == []
+
+
+def test_the_cycle_check_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

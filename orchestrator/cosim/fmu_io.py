@@ -165,7 +165,7 @@ def parameter_problems(md, values: dict, where: str) -> list[str]:
     naming ``where.<name>``: an unknown variable (with the closest name), a value of the wrong
     type (a string for a number, a fraction for an Integer, anything but true/false for a
     Boolean), a non-finite Real, or one outside the variable's declared min/max."""
-    from orchestrator.cosim.scenario import did_you_mean
+    from orchestrator.cosim.suggest import did_you_mean
 
     variables = {v.name: v for v in md.modelVariables}
     out = []

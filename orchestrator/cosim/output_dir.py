@@ -36,6 +36,15 @@ from typing import Callable
 INCOMPLETE_SUFFIX = ".incomplete"
 
 
+def atomic_write(path: Path, data: bytes | str) -> Path:
+    """Write ``data`` (str: UTF-8) aside, then rename it into place: the file is whole or absent."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
+    os.replace(tmp, path)
+    return path
+
+
 class OutputError(ValueError):
     """The results folder cannot be used (exists, locked, not writable): bad input, one line."""
 

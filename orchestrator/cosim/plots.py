@@ -5,10 +5,10 @@ from pathlib import Path
 
 import matplotlib
 
+from fmu_track.constants import LAYER_KEYS as LAYERS  # the track levels: rail, sleeper, ballast, layer3
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-
-from orchestrator.cosim.coupled import TRACK_LAYERS as LAYERS  # noqa: E402
 
 
 def plot_result(result, out: Path) -> list[Path]:

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fmu_track.constants import LAYER_KEYS as LAYERS  # the track levels: rail, sleeper, ballast, layer3
 from orchestrator.cosim.recording import UNITS
 from orchestrator.cosim.stop import pause_here
 
-from orchestrator.cosim.coupled import TRACK_LAYERS as LAYERS  # noqa: E402
 
 
 def versions() -> dict:

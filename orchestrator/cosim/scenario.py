@@ -48,7 +48,6 @@ sub-ballast track, ALn 668 at 90 km/h, FRA class 6)::
 """
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
@@ -56,6 +55,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.cosim.coupling import AUTO, SCHEME_NAMES, make_scheme
+from orchestrator.cosim.suggest import unknown_key
 
 DEFAULT_N_SLEEPERS = 160
 MODES_PER_SLEEPER = 4  # default K/N and K~/N of a scenario (see Scenario.__post_init__)
@@ -188,21 +188,6 @@ def _check_types(data: dict) -> None:
             if key in part and not type_ok(part[key], kind):
                 name = key if sec == "" else f"{sec}.{key}"
                 raise ValueError(f"{name} = {part[key]!r} must be {_TYPE_WORDS[kind]}")
-
-
-def did_you_mean(word: str, valid, list_all: bool = False) -> str:
-    """'; did you mean X?' for the closest of ``valid``, else '; valid keys: ...' when
-    ``list_all``, else ''."""
-    close = difflib.get_close_matches(word, sorted(valid), n=1)
-    if close:
-        return f"; did you mean {close[0]!r}?"
-    return f"; valid keys: {', '.join(sorted(valid))}" if list_all else ""
-
-
-def unknown_key(key: str, valid, where: str) -> ValueError:
-    """The error for a key that is not in ``valid`` (a TOML table ``where``)."""
-    return ValueError(f"unknown key {key!r} in {where}{did_you_mean(key, valid, list_all=True)}")
-
 
 
 def scenario_from_dict(data: dict, source: str = "dict", base_dir: Path | None = None) -> Scenario:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import simulate_fmu
 
-from orchestrator.cosim.coupled import TRACK_LAYERS as LAYER_OUTPUTS
+from fmu_track.constants import LAYER_KEYS as LAYER_OUTPUTS  # the track levels: rail, sleeper, ballast, layer3
 from orchestrator.cosim.fmu_io import parameter_values, read_description
 
 

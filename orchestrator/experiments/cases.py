@@ -96,7 +96,7 @@ PAPER_CASES = tuple(TrackCase(m, t) for m in MATERIALS for t in TEMPERATURES) + 
 def resolve_material(name: str, where: str = "track_case") -> str:
     """The :data:`TRACK_CASES` name matching ``name`` regardless of case and punctuation
     (``hma_rfi`` -> ``HMA-RFI``); ValueError with the closest name otherwise."""
-    from orchestrator.cosim.scenario import did_you_mean
+    from orchestrator.cosim.suggest import did_you_mean
 
     def norm(s: str) -> str:
         return "".join(ch for ch in s.lower() if ch.isalnum())

@@ -36,6 +36,7 @@ import numpy as np
 if TYPE_CHECKING:
     from orchestrator.asphalt.layer_params import SubballastParameters
 
+from fmu_track.constants import LAYER_KEYS as ELEMENTS  # the track levels: rail, sleeper, ballast, layer3
 from orchestrator.cosim.coupling import AUTO  # noqa: E402
 from orchestrator.cosim.results import is_completed  # noqa: E402
 from orchestrator.experiments.cases import LOAD_FREQUENCY_HZ, MATERIALS, OCL, PAPER_CASES, TEMPERATURES, TrackCase  # noqa: E402
@@ -50,7 +51,6 @@ __all__ = [
     "reading_statistics", "refined_values", "summary_metrics", "row_value", "numerical_errors", "decomposition", "self_weight_estimate",
 ]
 
-from orchestrator.cosim.coupled import TRACK_LAYERS as ELEMENTS  # noqa: E402
 """Track levels reported by the track FMU's envelopes (layer3 = sub-ballast beam or OCL mass)."""
 FMU_NAMES = ("track.fmu", "vehicle_aln668.fmu")
 

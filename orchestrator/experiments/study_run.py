@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import threading
 import time
 from dataclasses import asdict
@@ -16,33 +15,15 @@ from typing import Callable
 
 from orchestrator.cosim.stop import Stopped, pause_here, pauses_off, stop_on_signals
 from orchestrator.experiments.study import (
-    _NAN, CLAIM_TEXT, FMU_NAMES, HEADLINE_READING, METRICS, READINGS, Case, ClaimResult, Comparison, StudyResult,
+    _NAN, CLAIM_TEXT, HEADLINE_READING, METRICS, READINGS, Case, ClaimResult, Comparison, StudyResult,
     StudySettings, baseline_statistics, case_statistics, evaluate_readings, make_tasks, refined_values, run_case,
     run_label, study_cases, study_settings, write_runs_csv, write_summary_csv,
 )
+from orchestrator.experiments.fmu_snapshot import snapshot_fmus
 from orchestrator.experiments.study_report import FIGURES, claims_measured, write_figure, write_figures, write_report
 from orchestrator.cosim.results import is_completed
 
 __all__ = ["run_study", "study_data", "snapshot_fmus"]
-
-
-def snapshot_fmus(fmu_dir: Path, out_dir: Path) -> tuple[Path, dict]:
-    """Build the FMUs into fmu_dir if missing, copy them to out_dir/fmus (one FMU version
-    for every run even if fmu_dir is rebuilt meanwhile) and return (folder, {name: GUID})."""
-    from orchestrator.cosim.fmu_io import read_description
-
-    from orchestrator.cosim.build_all import build_all, stale_fmus
-
-    fmu_dir = Path(fmu_dir)
-    if any(not (fmu_dir / n).is_file() for n in FMU_NAMES) or set(stale_fmus(fmu_dir)) & {fmu_dir / n for n in FMU_NAMES}:
-        build_all(fmu_dir)
-    dest = out_dir / "fmus"
-    dest.mkdir(parents=True, exist_ok=True)
-    guids = {}
-    for n in FMU_NAMES:
-        shutil.copy2(fmu_dir / n, dest / n)
-        guids[n] = read_description(dest / n).guid
-    return dest, guids
 
 
 def _task_key(t: dict) -> str:

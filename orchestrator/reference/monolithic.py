@@ -50,6 +50,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.integrate import solve_ivp
 
+from fmu_track.constants import LAYER_KEYS as LAYERS  # the track levels: rail, sleeper, ballast, layer3
 from fmu_track.model import Envelope, TrackModel, TrackParameters, TrackState
 from fmu_vehicle.linear import LinearVehicle
 from fmu_contact.contact import ContactMonitor, HertzContact
@@ -70,7 +71,6 @@ __all__ = [
     "default_probe_and_zone",
 ]
 
-from orchestrator.cosim.coupled import TRACK_LAYERS as LAYERS  # noqa: E402
 WHEEL_CHANNELS = ("contact_force", "wheel_displacement", "rail_displacement", "irregularity", "wheel_x")
 
 

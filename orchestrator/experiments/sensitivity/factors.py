@@ -125,7 +125,7 @@ def factor(name: str) -> Factor:
 
 def check_factor_names(names) -> tuple[str, ...]:
     """The names, checked (ValueError naming the unknown one and the accepted names)."""
-    from orchestrator.cosim.scenario import did_you_mean
+    from orchestrator.cosim.suggest import did_you_mean
 
     names = tuple(names)
     for n in names:

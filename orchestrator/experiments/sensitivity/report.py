@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.cosim.output_dir import atomic_write
 from orchestrator.experiments.sensitivity.claims import QUANTITIES, READINGS, Quantity
 from orchestrator.experiments.sensitivity.factors import factor
 from orchestrator.experiments.study import CLAIM_TEXT, READINGS as STUDY_READINGS
@@ -55,8 +56,6 @@ def _csv(res) -> str:
 
 
 def _png(fig, path: Path) -> Path:
-    from orchestrator.experiments.sensitivity.run import atomic_write
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     return atomic_write(path, buf.getvalue())
@@ -171,8 +170,6 @@ def _json(res) -> dict:
 
 def write_outputs(res) -> dict[str, Path]:
     """Every file of a result, each written atomically; returns {name: path}."""
-    from orchestrator.experiments.sensitivity.run import atomic_write
-
     out = res.out_dir
     paths = {"sensitivity.csv": atomic_write(out / "sensitivity.csv", _csv(res))}
     for claim in CLAIM_TEXT:
@@ -311,8 +308,6 @@ def study_report_section(sensitivity_dir: Path) -> list[str]:
 
 def update_study_report(path: Path, res) -> Path:
     """Put (or replace) the section in the study's report.md next to the sensitivity folder."""
-    from orchestrator.experiments.sensitivity.run import atomic_write
-
     text = Path(path).read_text(encoding="utf-8")
     block = "\n".join(study_report_section(res.out_dir))
     if BEGIN in text and END in text:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
 import time
 from dataclasses import asdict, dataclass, field
@@ -18,25 +17,16 @@ from typing import Callable
 
 import numpy as np
 
-from orchestrator.cosim.output_dir import INCOMPLETE_SUFFIX
+from orchestrator.cosim.output_dir import INCOMPLETE_SUFFIX, atomic_write
 from orchestrator.cosim.stop import Stopped, pause_here, stop_on_signals
 
 from orchestrator.experiments.sensitivity.claims import QUANTITIES, READINGS, FactorStats, morris_statistics, point_quantities
 from orchestrator.experiments.sensitivity.design import Design, SensitivitySettings, grid_points, morris_design
 from orchestrator.experiments.sensitivity.factors import RUN_CASES, case_settings, factor, nominal_values
 
-__all__ = ["Evaluation", "SweepEvaluator", "SensitivityResult", "run_sensitivity", "map_pairs", "atomic_write"]
+__all__ = ["Evaluation", "SweepEvaluator", "SensitivityResult", "run_sensitivity", "map_pairs"]
 
 _NAN = math.nan
-
-
-def atomic_write(path: Path, data: bytes | str) -> Path:
-    """Write aside, then rename into place: a file is whole or absent."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
-    os.replace(tmp, path)
-    return path
 
 
 @dataclass
@@ -198,7 +188,7 @@ def run_sensitivity(out_dir, settings: SensitivitySettings, workers: int | None 
     ctx = nullcontext(None)
     if evaluate is None:
         from orchestrator.experiments.parallel import DaskExecutor, default_workers
-        from orchestrator.experiments.study_run import snapshot_fmus
+        from orchestrator.experiments.fmu_snapshot import snapshot_fmus
 
         fmus, _ = snapshot_fmus(Path(fmu_dir) if fmu_dir is not None else Path("build"), out)
         n_workers = int(workers) if workers is not None else default_workers()

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.experiments.sweep.spec import OUTPUT_UNITS
-from orchestrator.cosim.scenario import unknown_key
+from orchestrator.cosim.suggest import unknown_key
 from orchestrator.cosim.results import is_completed
 
 

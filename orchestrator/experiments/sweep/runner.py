@@ -18,7 +18,7 @@ from orchestrator.experiments.sweep.plots import plot_sweep
 from orchestrator.experiments.sweep.spec import _NAN, _STATUS_COLUMNS, _TIME_COLUMNS, OUTPUTS, SweepSpec
 from orchestrator.experiments.run_task import scenario_dict
 from orchestrator.experiments.sweep.task import remove_stale_stages, run_case_task
-from orchestrator.cosim.output_dir import INCOMPLETE_SUFFIX
+from orchestrator.cosim.output_dir import INCOMPLETE_SUFFIX, atomic_write
 from orchestrator.cosim.results import is_completed, jsonable
 from orchestrator.cosim.scenario import as_dict
 from orchestrator.cosim.stop import pause_here, stop_on_signals
@@ -48,12 +48,6 @@ class SweepResult:
     def complete(self) -> bool:
         """Every case has completed (now or before)."""
         return not self.pending and all(is_completed(r["status"]) for r in self.rows)
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 def _columns(spec: SweepSpec) -> list[str]:
@@ -150,7 +144,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
     for stale in (out_dir / "cases").glob(".*"):   # left by a sweep killed while writing a case
         shutil.rmtree(stale, ignore_errors=True)
     columns = _columns(spec)
-    _atomic_write(out_dir / "sweep.json", json.dumps(jsonable({
+    atomic_write(out_dir / "sweep.json", json.dumps(jsonable({
         **spec.as_dict(), "cases_resolved": [{"case_id": c.case_id, "settings": c.settings} for c in plan.cases]}),
         indent=2).encode())
 
@@ -171,7 +165,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, scheduler: str | None = N
     summary_path = out_dir / "summary.csv"
 
     def write_summary() -> None:
-        _atomic_write(summary_path, _csv_text(columns, [rows[c.case_id] for c in plan.cases
+        atomic_write(summary_path, _csv_text(columns, [rows[c.case_id] for c in plan.cases
                                                          if c.case_id in rows]).encode())
 
     write_summary()

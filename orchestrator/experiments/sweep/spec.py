@@ -7,8 +7,10 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
+from fmu_track.constants import LAYER_KEYS as _LAYERS  # the track levels: rail, sleeper, ballast, layer3
 from orchestrator.experiments.cases import resolve_material
-from orchestrator.cosim.scenario import _SECTIONS, _TOP, read_toml, scenario_from_dict, unknown_key
+from orchestrator.cosim.scenario import _SECTIONS, _TOP, read_toml, scenario_from_dict
+from orchestrator.cosim.suggest import unknown_key
 
 
 
@@ -28,7 +30,6 @@ AXES: Mapping[str, str] = MappingProxyType({
 
 _TOP_KEYS = ("mode", "name", "base", "axes", "cases", "plots")
 _PLOT_KEYS = ("outputs", "x_axis", "group_by", "enabled")
-from orchestrator.cosim.coupled import TRACK_LAYERS as _LAYERS  # noqa: E402
 
 OUTPUT_UNITS: Mapping[str, str] = MappingProxyType({
     "peak_contact_force": "N", "min_contact_force": "N", "dynamic_amplification": "-",
