@@ -1,21 +1,19 @@
-"""Plots of a Result (matplotlib, Agg backend): contact forces, probe deflections, envelopes."""
+"""Plots of a Result (matplotlib figures, PNG): contact forces, probe deflections, envelopes."""
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+from orchestrator.cosim.figures import figure
 
 from fmu_track.constants import LAYER_KEYS as LAYERS  # the track levels: rail, sleeper, ballast, layer3
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 
 
 def plot_result(result, out: Path) -> list[Path]:
     s = result.series
     n = sum(1 for f in s.dtype.names if f.startswith("contact_force["))
     paths = []
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig = figure(figsize=(9, 4))
+    ax = fig.subplots()
     for j in range(1, n + 1):
         ax.plot(s[f"wheel_x[{j}]"], s[f"contact_force[{j}]"] / 1e3, lw=0.8, label=f"wheel {j}")
     ax.set_xlabel("wheel position x [m]")
@@ -25,7 +23,8 @@ def plot_result(result, out: Path) -> list[Path]:
     ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "contact_forces.png"))
 
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig = figure(figsize=(9, 4))
+    ax = fig.subplots()
     for layer in LAYERS:
         ax.plot(s["time"], s[f"probe.{layer}.displacement"] * 1e3, lw=0.8, label=layer)
     ax.set_xlabel("time [s]")
@@ -37,7 +36,8 @@ def plot_result(result, out: Path) -> list[Path]:
 
     env = result.summary.get("max_displacement")
     if env:
-        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+        fig = figure(figsize=(10, 4))
+        (a1, a2) = fig.subplots(1, 2)
         a1.bar(LAYERS, [env[k] * 1e3 for k in LAYERS], color="tab:blue")
         a1.set_ylabel("max displacement in the zone [mm]")
         acc = result.summary["max_abs_acceleration"]
@@ -53,5 +53,4 @@ def plot_result(result, out: Path) -> list[Path]:
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

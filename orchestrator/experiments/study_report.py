@@ -18,6 +18,7 @@ from orchestrator.experiments.study import (
     CLAIM_TEXT, DEFLECTION_FORCE, ELEMENTS, HEADLINE_READING, METRICS, READINGS,
     TEMPERATURES, ClaimResult, Comparison, run_label,
 )
+from orchestrator.cosim.figures import figure
 
 __all__ = ["REPORT_SECTIONS", "CLAIM_DRIVERS", "claims_text", "claims_measured", "write_figures", "write_figure", "FIGURES", "write_report",
            "setting_text", "DOC_BLOCKS", "doc_blocks"]
@@ -186,15 +187,6 @@ _ELEMENT_FIGURES = {
 }
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def write_figures(res, out_dir: Path, names=FIGURES) -> dict[str, Path]:
     """The figures ``names`` (default: all of :data:`FIGURES`) into out_dir; returns {file name: path}."""
     return {name: write_figure(res, out_dir, name) for name in names}
@@ -217,9 +209,9 @@ def _r_note(res) -> str:
 
 
 def _element_figure(res, path: Path, prefix, unit, factor, title, log) -> None:
-    plt = _pyplot()
     panels = _panels(res)
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), sharey=True, squeeze=False)
+    fig = figure(figsize=(4.2 * len(panels), 3.8))
+    axes = fig.subplots(1, len(panels), sharey=True, squeeze=False)
     metrics = [prefix + e for e in ELEMENTS]
     for ax, (ptitle, cases) in zip(axes[0], panels):
         _bars(ax, res, cases, metrics, factor, log)
@@ -230,13 +222,12 @@ def _element_figure(res, path: Path, prefix, unit, factor, title, log) -> None:
     fig.suptitle(f"{title} ({_r_note(res)})", fontsize="medium")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _subgrade_figure(res, path: Path) -> None:
-    plt = _pyplot()
     panels = _panels(res)
-    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    fig = figure(figsize=(7.0, 4.0))
+    ax = fig.subplots()
     ordered = [c for c in res.cases if c.is_reference] + [c for _, cs in panels for c in cs if not c.is_reference]
     ocl = [c for c in res.cases if c.is_reference]
     f_ocl = res.stats[ocl[0].name]["max_subgrade_force"].mean if ocl else math.nan
@@ -261,7 +252,6 @@ def _subgrade_figure(res, path: Path) -> None:
     ax.grid(True, axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 # --------------------------------------------------------------------------- report

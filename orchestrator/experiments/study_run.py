@@ -142,11 +142,10 @@ class _Cluster:
 
 
 def _warm_figures() -> None:
-    """Import matplotlib with the figures' backend (about half a second), on an idle core."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot  # noqa: F401
+    """Import what the figures use (matplotlib's Figure and its PNG canvas; about half a second),
+    on an idle core."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
 
 
 def _warm_worker() -> str:

@@ -13,6 +13,7 @@ from orchestrator.cosim.output_dir import atomic_write
 from orchestrator.experiments.sensitivity.claims import QUANTITIES, READINGS, Quantity
 from orchestrator.experiments.sensitivity.factors import factor
 from orchestrator.experiments.study import CLAIM_TEXT, READINGS as STUDY_READINGS
+from orchestrator.cosim.figures import figure
 
 __all__ = ["write_outputs", "section_lines", "SECTION_TITLE", "CSV_COLUMNS", "update_study_report",
            "study_report_section"]
@@ -62,15 +63,11 @@ def _png(fig, path: Path) -> Path:
 
 
 def _bar_chart(res, claim: str, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     head = res.ranking(f"{claim}_{READINGS[0]}")
     order = [s.factor for s in reversed(head)]
     k = len(order)
-    fig, axes = plt.subplots(1, len(READINGS), figsize=(11, 0.35 * k + 1.8), sharey=True)
+    fig = figure(figsize=(11, 0.35 * k + 1.8))
+    axes = fig.subplots(1, len(READINGS), sharey=True)
     for ax, reading in zip(np.atleast_1d(axes), READINGS, strict=True):
         by = {s.factor: s for s in res.stats.get(f"{claim}_{reading}", [])}
         y = np.arange(k)
@@ -92,18 +89,13 @@ def _bar_chart(res, claim: str, path: Path) -> Path:
     fig.suptitle(f"Claim ({claim}): {CLAIM_TEXT[claim][2]} — Morris μ*, σ over {n_t} trajectories", fontsize=10)
     fig.tight_layout()
     out = _png(fig, path)
-    plt.close(fig)
     return out
 
 
 def _map_chart(res, pair: tuple[str, str], grid: dict, claim: str, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     fx, fy = factor(pair[0]), factor(pair[1])
-    fig, axes = plt.subplots(1, len(READINGS), figsize=(11, 4.4))
+    fig = figure(figsize=(11, 4.8), layout="constrained")   # room for the colour bars and the titles
+    axes = fig.subplots(1, len(READINGS))
     for ax, reading in zip(np.atleast_1d(axes), READINGS, strict=True):
         q = _quantity(f"{claim}_{reading}")
         z = 100 * grid["values"][q.key]
@@ -115,25 +107,27 @@ def _map_chart(res, pair: tuple[str, str], grid: dict, claim: str, path: Path) -
             for edge in ((q.high,) if q.folded else (q.low, q.high)):
                 if np.nanmin(z) < 100 * edge < np.nanmax(z):
                     cs = ax.contour(X, Y, z, levels=[100 * edge], colors="w", linewidths=1.8)
-                    ax.clabel(cs, fmt=lambda v: f"band edge {v:g} %", fontsize=7)
+                    for label in ax.clabel(cs, fmt=lambda v: f"band edge {v:g} %", fontsize=7):
+                        label.set_in_layout(False)   # inside the axes: not a margin to make room for
         inside = np.array([q.passes(float(v)) for v in grid["values"][q.key].ravel()]).reshape(z.shape)
-        ax.plot(X[ok & inside], Y[ok & inside], "o", mfc="w", mec="k", ms=6, label="claim holds", clip_on=False)
-        ax.plot(X[ok & ~inside], Y[ok & ~inside], "x", color="k", ms=7, mew=2, label="claim fails", clip_on=False)
-        ax.plot([fx.nominal], [fy.nominal], "r*", ms=12, label="the study's values", clip_on=False)
+        marks = [*ax.plot(X[ok & inside], Y[ok & inside], "o", mfc="w", mec="k", ms=6, label="claim holds", clip_on=False),
+                 *ax.plot(X[ok & ~inside], Y[ok & ~inside], "x", color="k", ms=7, mew=2, label="claim fails",
+                          clip_on=False),
+                 *ax.plot([fx.nominal], [fy.nominal], "r*", ms=12, label="the study's values", clip_on=False)]
+        for mark in marks:   # drawn over the axes' edges: not margins for the layout to make room for
+            mark.set_in_layout(False)
         for f, setter in ((fx, ax.set_xscale), (fy, ax.set_yscale)):
             if f.scale == "log":
                 setter("log")
         ax.set_xlabel(fx.label)
         ax.set_ylabel(fy.label)
         inside = _inside_fraction(grid["values"][q.key], q)
-        ax.set_title(f"{_READING_LABEL[reading]}: band [{100 * q.low:g}, {100 * q.high:g}] %, holds on "
+        ax.set_title(f"{_READING_LABEL[reading]}:\nband [{100 * q.low:g}, {100 * q.high:g}] %, holds on "
                      f"{inside}", fontsize=9)
         ax.legend(loc="upper right", fontsize=7)
     fig.suptitle(f"Claim ({claim}): {CLAIM_TEXT[claim][2]} over a {len(grid['xs'])} x {len(grid['ys'])} grid "
                  f"(other inputs at the study's values; white line: the pass band's edge)", fontsize=10)
-    fig.tight_layout()
     out = _png(fig, path)
-    plt.close(fig)
     return out
 
 

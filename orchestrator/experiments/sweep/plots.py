@@ -9,6 +9,7 @@ from typing import Any
 from orchestrator.experiments.sweep.spec import OUTPUT_UNITS
 from orchestrator.cosim.suggest import unknown_key
 from orchestrator.cosim.results import is_completed
+from orchestrator.cosim.figures import figure
 
 
 # --------------------------------------------------------------------------- results and plots
@@ -45,10 +46,6 @@ def plot_sweep(out_dir: Path | str, outputs, x_axis=None, group_by=None) -> list
     group (the realisations and any other swept axis), error bars +/- one sample standard
     deviation (ddof = 1). Returns the PNG paths (``<output>_vs_<x>[_by_<group>].png``).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
     out_dir = Path(out_dir)
@@ -83,7 +80,8 @@ def plot_sweep(out_dir: Path | str, outputs, x_axis=None, group_by=None) -> list
             numeric = all(isinstance(v, float) for v in xvals)
             xvals = sorted(xvals) if numeric else xvals
             pos = {v: (v if numeric else i) for i, v in enumerate(xvals)}
-            fig, ax = plt.subplots(figsize=(7, 4.2))
+            fig = figure(figsize=(7, 4.2))
+            ax = fig.subplots()
             keys = _unique([tuple(r.get(g) for g in groups) for r in sel])
             for key in keys:
                 sub = [r for r in sel if tuple(r.get(g) for g in groups) == key]
@@ -110,7 +108,6 @@ def plot_sweep(out_dir: Path | str, outputs, x_axis=None, group_by=None) -> list
             name = f"{output}_vs_{_slug(x)}" + (f"_by_{'_'.join(_slug(g) for g in groups)}" if groups else "")
             path = plot_dir / f"{name}.png"
             fig.savefig(path, dpi=110)
-            plt.close(fig)
             paths.append(path)
     return paths
 
