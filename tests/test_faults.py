@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from fmu_common.build import build_fmu, package_dir
+from scenario_files import scenario_file, sweep_file
 from orchestrator.cosim.results import is_completed
 from orchestrator.experiments.parallel import ALLOWED_FAILURES
 from orchestrator.experiments.sweep import read_summary
@@ -33,21 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _scenario(tmp_path: Path, fmu_dir: Path, extra: str = "", vehicle: str | None = None, name="sc.toml") -> Path:
-    path = tmp_path / name
-    path.write_text(f"""end_time = 0.2
-[track]
-fmu = "{fmu_dir / 'track.fmu'}"
-[track.parameters]
-n_sleepers = 60
-[vehicle]
-fmu = "{vehicle or fmu_dir / 'vehicle_aln668.fmu'}"
-[irregularity]
-kind = "none"
-[output]
-plots = false
-{extra}
-""", encoding="utf-8")
-    return path
+    return scenario_file(tmp_path / name, fmu_dir, extra=extra, vehicle=vehicle)
 
 
 def _railtrack(*args, timeout=240, **kw) -> subprocess.CompletedProcess:
@@ -303,27 +290,7 @@ REPO = ROOT
 # --------------------------------------------------------------------------- helpers
 
 
-def _sweep_toml(path: Path, fmu_dir: Path, speeds: list[float], extra: str = "") -> Path:
-    """Short cases: N = 40 sleepers, 0.05 s, extrapolated coupling, FRA class 6, one per speed."""
-    path.write_text(f"""
-mode = "cases"
-[base]
-scheme = "extrapolated"
-end_time = 0.05
-margin = 3.0
-[base.track]
-fmu = {json.dumps(str(fmu_dir / "track.fmu"))}
-[base.track.parameters]
-n_sleepers = 40
-[base.vehicle]
-fmu = {json.dumps(str(fmu_dir / "vehicle_aln668.fmu"))}
-[base.irregularity]
-kind = "fra"
-track_class = 6
-[[cases]]
-speed = {json.dumps(speeds)}
-{extra}""", encoding="utf-8")
-    return path
+_sweep_toml = sweep_file
 
 
 def _sweep(cfg: Path, out: Path, workers: int, tmp: Path, pause: Path | None = None) -> subprocess.Popen:

@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from scenario_files import scenario_file
+
 ROOT = Path(__file__).resolve().parents[1]
 #: what a command in these tests may leave nowhere: staging folders, locks, partial files
 TEMPORARY = (".part", ".tmp", ".lock")
@@ -78,21 +80,7 @@ speed = [20.0]
 
 
 def _scenario(tmp_path: Path, fmu_dir: Path, extra: str = "", n_sleepers: int = 60, end_time: float = 0.1) -> Path:
-    path = tmp_path / "sc.toml"
-    path.write_text(f"""end_time = {end_time}
-{extra}
-[track]
-fmu = "{fmu_dir / 'track.fmu'}"
-[track.parameters]
-n_sleepers = {n_sleepers}
-[vehicle]
-fmu = "{fmu_dir / 'vehicle_aln668.fmu'}"
-[irregularity]
-kind = "none"
-[output]
-plots = false
-""", encoding="utf-8")
-    return path
+    return scenario_file(tmp_path / "sc.toml", fmu_dir, top=extra, n_sleepers=n_sleepers, end_time=end_time)
 
 
 def _free_port() -> int:

@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.cosim.results import is_completed
+from scenario_files import scenario_file, sweep_file
 from orchestrator.cosim.stop import PAUSE_AT_ENV, PAUSE_FILE_ENV
 
 pytestmark = pytest.mark.fmu
@@ -38,44 +39,9 @@ def _cli(*args) -> list[str]:
     return [sys.executable, "-m", "orchestrator.cli", *map(str, args)]
 
 
-def _scenario(path: Path, fmu_dir: Path) -> Path:
-    path.write_text(f"""end_time = 0.2
-[track]
-fmu = "{fmu_dir / 'track.fmu'}"
-[track.parameters]
-n_sleepers = 60
-[vehicle]
-fmu = "{fmu_dir / 'vehicle_aln668.fmu'}"
-[irregularity]
-kind = "none"
-[output]
-plots = false
-""", encoding="utf-8")
-    return path
-
-
 def _sweep_file(path: Path, fmu_dir: Path) -> Path:
-    path.write_text(f"""mode = "cases"
-[base]
-scheme = "extrapolated"
-end_time = 0.05
-margin = 3.0
-[base.track]
-fmu = {json.dumps(str(fmu_dir / "track.fmu"))}
-[base.track.parameters]
-n_sleepers = 40
-[base.vehicle]
-fmu = {json.dumps(str(fmu_dir / "vehicle_aln668.fmu"))}
-[base.irregularity]
-kind = "fra"
-track_class = 6
-[[cases]]
-speed = [20.0, 21.0, 22.0, 23.0, 24.0]
-[plots]
-outputs = ["peak_contact_force"]
-x_axis = "speed"
-""", encoding="utf-8")
-    return path
+    return sweep_file(path, fmu_dir, [20.0, 21.0, 22.0, 23.0, 24.0],
+                      extra='[plots]\noutputs = ["peak_contact_force"]\nx_axis = "speed"\n')
 
 
 SENSITIVITY = ("--sensitivity", "--quick", "--factors", "ocl_mass,speed", "--trajectories", "2")
@@ -119,7 +85,7 @@ def _drop_morris_runs(folder: Path) -> None:
 def commands(fmu_dir, tmp_path_factory):
     """Every command of the matrix with a complete result of it made once (copied per case)."""
     base = tmp_path_factory.mktemp("signals")
-    sc = _scenario(base / "sc.toml", fmu_dir)
+    sc = scenario_file(base / "sc.toml", fmu_dir)
     sweep = _sweep_file(base / "sweep.toml", fmu_dir)
     run = ("run", "--config", sc, "--overwrite", "--quiet")
     cmds = {
