@@ -323,9 +323,12 @@ def _run_loaded(sc, progress, stop, sysf, contact, length, zone, base_profile, s
     if recorder is not None and sysf.k > steps0:  # FMI calls per communication step while stepping
         fmi_calls["per_step"] = (fmi_calls["total"] - calls0) / (sysf.k - steps0)
     warnings = list(sysf.warnings) + (scheme.warnings() if recorder is not None else [])
-    warnings += [w for w in (zone_warning(plan, sc.speed) if plan is not None else None,) if w]
+    no_pass = zone_warning(plan, sc.speed) if plan is not None else None
+    if no_pass:
+        warnings.append(no_pass)
     # what the run did otherwise than asked without changing its results (not warnings)
-    notes = [n for n in (interval_note(sc.output_interval, h),) if n]
+    note = interval_note(sc.output_interval, h)
+    notes = [note] if note else []
     if status == "completed" and warnings:
         status = "completed_with_warnings"
     try:

@@ -213,7 +213,7 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
         start_worker_server()  # the workers' fork server imports while the FMUs are copied
     src = Path(fmu_dir) if fmu_dir is not None else Path("build")
     with stop_on_signals() as stop, ResultsFolder(out, overwrite=True, is_complete=study_is_complete) as folder:
-        stage, cluster = folder.staging, None
+        stage, cluster, dest = folder.staging, None, None
         complete = False
         try:
             snap, guids = snapshot_fmus(src, stage)
@@ -228,14 +228,14 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
             dest = folder.destination(complete)
             # the paths the runs recorded, as they will be once the folder is in place
             rows, tasks = relocated(rows, stage, dest), relocated(tasks, stage, dest)
-            for summary in sorted((stage / "runs").glob("*/summary.json")):
-                data = json.loads(summary.read_text(encoding="utf-8"))
-                summary.write_text(json.dumps(relocated(data, stage, dest), indent=2, default=str), encoding="utf-8")
+            _relocate_summaries(stage, stage, dest)
             res = _finish(stage, st, case_list, names, tasks, rows, stop_reason, n_workers, src, guids, t0, cluster)
         except Stopped:
             raise
         except BaseException:
             if any((stage / "runs").glob("*")):   # runs were computed: they are kept, with what was written
+                if dest is not None and dest != folder.destination(False):   # incomplete after all
+                    _relocate_summaries(stage, dest, folder.destination(False))
                 folder.commit(complete=False, keep=kept_in_study_folder)
             raise
         finally:
@@ -245,6 +245,13 @@ def run_study(out_dir, quick: bool = False, realizations: int | None = None, wor
     res.out_dir = dest
     res.paths = {name: Path(relocated(str(p), stage, dest)) for name, p in res.paths.items()}
     return res
+
+
+def _relocate_summaries(stage: Path, old: Path, new: Path) -> None:
+    """The paths in the runs' summary.json files (in ``stage``) under ``old`` rewritten under ``new``."""
+    for summary in sorted((stage / "runs").glob("*/summary.json")):
+        data = json.loads(summary.read_text(encoding="utf-8"))
+        summary.write_text(json.dumps(relocated(data, old, new), indent=2, default=str), encoding="utf-8")
 
 
 def study_is_complete(folder: Path) -> bool:
