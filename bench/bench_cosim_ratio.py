@@ -20,6 +20,10 @@ communication step against the track length (a 1 km track included).
   cost of the calls with no physics and no glue. ``(monolithic + floor) / monolithic`` is the
   lowest ratio a co-simulation with pythonfmu FMUs could reach at this step; the run's own
   FMI calls per step are checked against the nine replayed.
+- ``table``: the best a compiled value table in the proxy could do (the slave fills it at
+  doStep and reads the inputs set there, so that only doStep enters Python): the floor minus
+  the replay of the calls that would still enter Python (:func:`python_calls`), taken off the
+  co-simulation's time.
 
 With ``--cars N``: the same for a train of N ALn 668 in multiple unit on a 300-sleeper track
 (the track FMU with 4N load points; the floor replays every vehicle FMU's own calls).
@@ -66,6 +70,21 @@ def feedthrough_calls(n: int, cars: tuple[int, ...] | None = None) -> tuple:
                  + [("track", "set", n), ("track", "get", n + n * n)]
                  + [(name, "set", c) for name, c in v] + [("track", "set", n)]
                  + [(name, "get", 3 * c) for name, c in v] + [("track", "get", 2 * n + probes)])
+
+
+def python_calls(calls: tuple) -> tuple:
+    """The calls of :func:`feedthrough_calls` that would still enter the FMU's Python if the
+    compiled proxy kept a value table that the slave fills at doStep: the doSteps and every get
+    after a set to the same FMU in the step (the outputs follow the inputs just set: the
+    feedthrough). The sets and the gets right after doStep would be served in C at no cost (an
+    optimistic bound: the table's own copies are not counted)."""
+    out, was_set = [], set()
+    for role, call, k in calls:
+        if call == "set":
+            was_set.add(role)
+        elif call == "do_step" or role in was_set:
+            out.append((role, call, k))
+    return tuple(out)
 
 
 def fmi_floor(calls: tuple, steps: int, h: float, repeat: int) -> float:
@@ -145,7 +164,10 @@ def main(argv=None) -> dict:
         raise SystemExit(f"the run made {per_step_calls:g} FMI calls per step; the floor replays "
                          f"{len(calls)} (update feedthrough_calls)")
     floor = fmi_floor(calls, steps, h, args.repeat)
+    kept = python_calls(calls)
+    saved = max(0.0, floor - fmi_floor(kept, steps, h, args.repeat))
     mono_s = statistics.median(mono)
+    table_ratio = (statistics.median(co) - saved) / mono_s
     print(f"load average {os.getloadavg()[0]:.2f}; step {h:g} s; medians of {args.repeat}")
     print(f"co-simulation {statistics.median(co):.2f} s, monolithic {mono_s:.2f} s: "
           f"ratio {ratio:.2f}; headline differences {', '.join(f'{k} {v:.1e}' for k, v in err.items())}")
@@ -153,6 +175,9 @@ def main(argv=None) -> dict:
           f"{floor:.3f} s ({floor / steps * 1e6:.0f} us per step); (monolithic + floor) / monolithic = "
           f"{(mono_s + floor) / mono_s:.2f}; the co-simulation's cost beyond the monolithic and the floor: "
           f"{(statistics.median(co) - mono_s - floor) / steps * 1e6:.0f} us per step")
+    print(f"a C-side value table: {len(calls) - len(kept)} of the {len(calls)} calls served in C, "
+          f"{len(kept)} still enter Python (the doSteps, the gets after a set); at most "
+          f"{saved / steps * 1e6:.0f} us per step saved: ratio at best {table_ratio:.2f}")
     rows = []
     print(f"{'N':>6}{'length [m]':>12}{'set-up [s]':>12}{'start [s]':>11}{'per step [ms]':>15}")
     for N in args.lengths:
@@ -171,7 +196,8 @@ def main(argv=None) -> dict:
         expo = math.log(b["per_step"] / a["per_step"]) / math.log(b["N"] / a["N"])
         print(f"growth exponent of the cost per communication step, N = {a['N']} to {b['N']}: {expo:.2f}")
     out = {"bench": "cosim_ratio", "co": co, "mono": mono, "ratio": ratio, "errors": err, "lengths": rows,
-           "floor": floor, "floor_ratio": (mono_s + floor) / mono_s, "steps": steps, "fmi_calls_per_step": per_step_calls}
+           "floor": floor, "floor_ratio": (mono_s + floor) / mono_s,
+           "table_saving": saved, "table_ratio": table_ratio, "python_calls": len(kept), "steps": steps, "fmi_calls_per_step": per_step_calls}
     print(json.dumps(out))
     return out
 
