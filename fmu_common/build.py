@@ -15,6 +15,11 @@ Finishing steps (after ``pythonfmu``'s own builder):
    ``canInterpolateInputs="true"`` is written into the modelDescription and the proxy maps
    fmi2SetRealInputDerivatives (order 1) of the base input onto the derivative input (the
    value references are compiled into the proxy); pythonfmu itself has no such function.
+5. with the proxy, the FMU carries binaries for the proxy's platform only: pythonfmu's
+   libraries for other platforms (win64) do not implement what the proxy makes the
+   modelDescription declare, and an FMU never declares what one of its binaries cannot do
+   (``binaries.py`` checks it). Without the proxy, the FMU keeps pythonfmu's binaries and
+   declares only what they do.
 """
 from __future__ import annotations
 
@@ -256,6 +261,8 @@ def _build_into(script: Path, dest: Path, packages, config, specs, error_proxy, 
                         # input derivatives need the proxy (pythonfmu's binary has no such function)
                         data = _finish_model_description(data, specs, experiment=default_experiment,
                                                          interpolate=proxy is not None and bool(derivative_pairs(specs)))
+                    if proxy is not None and name.startswith("binaries/") and not name.startswith("binaries/linux64/"):
+                        continue   # pythonfmu's library for another platform: it lacks what the proxy declares
                     if proxy is not None and name == f"binaries/linux64/{model_id}.so":
                         zout.writestr(f"binaries/linux64/{model_id}{INNER_SUFFIX}.so", data)
                         zout.write(proxy, name)

@@ -363,6 +363,12 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     }
     return worst;
 }
+#ifdef DERIV_PAIRS
+/* What this binary implements beyond pythonfmu's library, as exported names that a binary
+   check reads with nm/objdump (fmu_common/binaries.py): the stock library exports every FMI
+   function, stubs included. */
+const char railtrackImplements_fmi2SetRealInputDerivatives[] = "order 1";
+#endif
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
     FWD(fmi2GetRealOutputDerivatives, vr, nvr, order, value);

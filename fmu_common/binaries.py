@@ -1,0 +1,99 @@
+"""What an FMU's binaries export against what its modelDescription declares.
+
+A binary must export every FMI 2.0 co-simulation function, and implement those that the
+modelDescription's capability flags promise. Every library exports all the names (pythonfmu's
+library has stubs that return fmi2Error for what it does not do), so "implemented" is read
+from the binary too: the project's proxy exports ``railtrackImplements_<function>`` for each
+function it implements beyond pythonfmu's library (``error_proxy.c``); pythonfmu's library
+implements :data:`STOCK_IMPLEMENTS` (tests/test_binaries.py checks its stub on Linux).
+Exports are read with binutils (``nm`` for ELF, ``objdump -p`` for PE), which read both
+formats on Linux.
+"""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+#: the functions every FMI 2.0 co-simulation binary exports (FMI 2.0.4, sections 2.1 and 4.2)
+FMI2_CS_FUNCTIONS = frozenset("""
+fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance
+fmi2SetupExperiment fmi2EnterInitializationMode fmi2ExitInitializationMode fmi2Terminate fmi2Reset
+fmi2GetReal fmi2GetInteger fmi2GetBoolean fmi2GetString fmi2SetReal fmi2SetInteger fmi2SetBoolean
+fmi2SetString fmi2GetFMUstate fmi2SetFMUstate fmi2FreeFMUstate fmi2SerializedFMUstateSize
+fmi2SerializeFMUstate fmi2DeSerializeFMUstate fmi2GetDirectionalDerivative
+fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives fmi2DoStep fmi2CancelStep fmi2GetStatus
+fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus
+""".split())
+
+#: capability flag of <CoSimulation> (true) -> the functions it needs implemented
+FLAG_FUNCTIONS = {
+    "canGetAndSetFMUstate": ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate"),
+    "canSerializeFMUstate": ("fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"),
+    "canInterpolateInputs": ("fmi2SetRealInputDerivatives",),
+    "providesDirectionalDerivative": ("fmi2GetDirectionalDerivative",),
+}
+
+#: the flag-dependent functions pythonfmu's own library implements (its state functions)
+STOCK_IMPLEMENTS = frozenset(FLAG_FUNCTIONS["canGetAndSetFMUstate"] + FLAG_FUNCTIONS["canSerializeFMUstate"])
+
+MARKER = "railtrackImplements_"
+
+
+def exported_names(path: Path) -> set[str]:
+    """Names a shared library exports (ELF .so: ``nm -D --defined-only``; PE .dll: the export
+    table of ``objdump -p``). RuntimeError when binutils are missing or cannot read it."""
+    path = Path(path)
+    if path.suffix == ".dll":
+        tool = shutil.which("objdump")
+        cmd = [tool, "-p", str(path)]
+    else:
+        tool = shutil.which("nm")
+        cmd = [tool, "-D", "--defined-only", str(path)]
+    if tool is None:
+        raise RuntimeError(f"{cmd[0] if cmd[0] else 'nm/objdump'} not found: install binutils to read {path.name}'s exports")
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"{Path(cmd[0]).name} cannot read {path.name}: {res.stderr.strip()}")
+    if path.suffix == ".dll":   # the export table: "[ordinal] name" rows after "[Ordinal/Name Pointer] Table"
+        table = res.stdout.split("[Ordinal/Name Pointer] Table", 1)
+        rows = table[1] if len(table) == 2 else ""
+        return set(re.findall(r"^\s*\[\s*\d+\]\s+(\S+)\s*$", rows, flags=re.M))
+    return {line.split()[-1] for line in res.stdout.splitlines() if len(line.split()) >= 3}
+
+
+def declared_flags(md_xml: bytes) -> dict[str, bool]:
+    """The <CoSimulation> capability flags of a modelDescription (absent: false)."""
+    cs = ET.fromstring(md_xml).find("CoSimulation")
+    return {flag: cs is not None and cs.get(flag, "false") == "true" for flag in FLAG_FUNCTIONS}
+
+
+def binary_problems(fmu: Path) -> list[str]:
+    """What the binaries of ``fmu`` do not do that its modelDescription declares, one line
+    each (empty: every binary implements everything declared)."""
+    fmu = Path(fmu)
+    problems = []
+    with zipfile.ZipFile(fmu) as z, tempfile.TemporaryDirectory() as d:
+        md = z.read("modelDescription.xml")
+        model_id = ET.fromstring(md).find("CoSimulation").get("modelIdentifier")
+        needed = {fn for flag, on in declared_flags(md).items() if on for fn in FLAG_FUNCTIONS[flag]}
+        libs = [n for n in z.namelist() if n.startswith("binaries/") and Path(n).stem == model_id
+                and Path(n).suffix in (".so", ".dll", ".dylib")]
+        if not libs:
+            return [f"{fmu.name}: no binary binaries/<platform>/{model_id}.*"]
+        for name in libs:
+            target = Path(d) / name.replace("/", "_")
+            target.write_bytes(z.read(name))
+            names = exported_names(target)
+            missing = sorted(FMI2_CS_FUNCTIONS - names)
+            if missing:
+                problems.append(f"{fmu.name}: {name} does not export {', '.join(missing)}")
+            implements = STOCK_IMPLEMENTS | {n[len(MARKER):] for n in names if n.startswith(MARKER)}
+            for fn in sorted(needed - implements):
+                flag = next(f for f, fns in FLAG_FUNCTIONS.items() if fn in fns)
+                problems.append(f"{fmu.name}: {name} does not implement {fn}, which {flag}=\"true\" needs")
+    return problems
