@@ -1,6 +1,6 @@
 """What an FMU's binaries export against what its modelDescription declares.
 
-A binary must export every FMI 2.0 co-simulation function, and implement those that the
+A binary must export every FMI 2.0 (3.0) co-simulation function, and implement those that the
 modelDescription's capability flags promise. Every library exports all the names (pythonfmu's
 library has stubs that return fmi2Error for what it does not do), so "implemented" is read
 from the binary too: the project's proxy exports ``railtrackImplements_<function>`` for each
@@ -30,12 +30,38 @@ fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives fmi2DoStep fmi2CancelSt
 fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus
 """.split())
 
-#: capability flag of <CoSimulation> (true) -> the functions it needs implemented
+#: the functions every FMI 3.0 co-simulation binary exports: the common ones and co-simulation's
+#: (FMI 3.0, sections 2.3 and 4.2; model exchange's and scheduled execution's left out)
+FMI3_CS_FUNCTIONS = frozenset("""
+fmi3GetVersion fmi3SetDebugLogging fmi3InstantiateCoSimulation fmi3FreeInstance
+fmi3EnterInitializationMode fmi3ExitInitializationMode fmi3EnterEventMode fmi3Terminate fmi3Reset
+fmi3GetFloat32 fmi3GetFloat64 fmi3GetInt8 fmi3GetUInt8 fmi3GetInt16 fmi3GetUInt16 fmi3GetInt32
+fmi3GetUInt32 fmi3GetInt64 fmi3GetUInt64 fmi3GetBoolean fmi3GetString fmi3GetBinary fmi3GetClock
+fmi3SetFloat32 fmi3SetFloat64 fmi3SetInt8 fmi3SetUInt8 fmi3SetInt16 fmi3SetUInt16 fmi3SetInt32
+fmi3SetUInt32 fmi3SetInt64 fmi3SetUInt64 fmi3SetBoolean fmi3SetString fmi3SetBinary fmi3SetClock
+fmi3GetNumberOfVariableDependencies fmi3GetVariableDependencies fmi3GetFMUState fmi3SetFMUState
+fmi3FreeFMUState fmi3SerializedFMUStateSize fmi3SerializeFMUState fmi3DeserializeFMUState
+fmi3GetDirectionalDerivative fmi3GetAdjointDerivative fmi3EnterConfigurationMode
+fmi3ExitConfigurationMode fmi3GetIntervalDecimal fmi3GetIntervalFraction fmi3GetShiftDecimal
+fmi3GetShiftFraction fmi3SetIntervalDecimal fmi3SetIntervalFraction fmi3SetShiftDecimal
+fmi3SetShiftFraction fmi3EvaluateDiscreteStates fmi3UpdateDiscreteStates fmi3EnterStepMode
+fmi3GetOutputDerivatives fmi3DoStep
+""".split())
+
+#: capability flag of <CoSimulation> (true) -> the functions it needs implemented (FMI 2.0)
 FLAG_FUNCTIONS = {
     "canGetAndSetFMUstate": ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate"),
     "canSerializeFMUstate": ("fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"),
     "canInterpolateInputs": ("fmi2SetRealInputDerivatives",),
     "providesDirectionalDerivative": ("fmi2GetDirectionalDerivative",),
+}
+
+#: the same for FMI 3.0
+FLAG_FUNCTIONS_3 = {
+    "canGetAndSetFMUState": ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState"),
+    "canSerializeFMUState": ("fmi3SerializedFMUStateSize", "fmi3SerializeFMUState", "fmi3DeserializeFMUState"),
+    "providesDirectionalDerivatives": ("fmi3GetDirectionalDerivative",),
+    "providesAdjointDerivatives": ("fmi3GetAdjointDerivative",),
 }
 
 #: the flag-dependent functions pythonfmu's own library implements (its state functions)
@@ -66,10 +92,20 @@ def exported_names(path: Path) -> set[str]:
     return {line.split()[-1] for line in res.stdout.splitlines() if len(line.split()) >= 3}
 
 
+def fmi_tables(md_xml: bytes) -> tuple[frozenset, dict]:
+    """(the functions every binary exports, flag -> functions) for the modelDescription's FMI version."""
+    major = ET.fromstring(md_xml).get("fmiVersion", "2.0").split(".")[0]
+    if major == "3":
+        return FMI3_CS_FUNCTIONS, FLAG_FUNCTIONS_3
+    if major == "2":
+        return FMI2_CS_FUNCTIONS, FLAG_FUNCTIONS
+    raise ValueError(f"fmiVersion {major!r}: only FMI 2.0 and 3.0 co-simulation are checked")
+
+
 def declared_flags(md_xml: bytes) -> dict[str, bool]:
     """The <CoSimulation> capability flags of a modelDescription (absent: false)."""
     cs = ET.fromstring(md_xml).find("CoSimulation")
-    return {flag: cs is not None and cs.get(flag, "false") == "true" for flag in FLAG_FUNCTIONS}
+    return {flag: cs is not None and cs.get(flag, "false") == "true" for flag in fmi_tables(md_xml)[1]}
 
 
 def binary_problems(fmu: Path) -> list[str]:
@@ -80,7 +116,8 @@ def binary_problems(fmu: Path) -> list[str]:
     with zipfile.ZipFile(fmu) as z, tempfile.TemporaryDirectory() as d:
         md = z.read("modelDescription.xml")
         model_id = ET.fromstring(md).find("CoSimulation").get("modelIdentifier")
-        needed = {fn for flag, on in declared_flags(md).items() if on for fn in FLAG_FUNCTIONS[flag]}
+        functions, flags = fmi_tables(md)
+        needed = {fn for flag, on in declared_flags(md).items() if on for fn in flags[flag]}
         libs = [n for n in z.namelist() if n.startswith("binaries/") and Path(n).stem == model_id
                 and Path(n).suffix in (".so", ".dll", ".dylib")]
         if not libs:
@@ -89,11 +126,11 @@ def binary_problems(fmu: Path) -> list[str]:
             target = Path(d) / name.replace("/", "_")
             target.write_bytes(z.read(name))
             names = exported_names(target)
-            missing = sorted(FMI2_CS_FUNCTIONS - names)
+            missing = sorted(functions - names)
             if missing:
                 problems.append(f"{fmu.name}: {name} does not export {', '.join(missing)}")
             implements = STOCK_IMPLEMENTS | {n[len(MARKER):] for n in names if n.startswith(MARKER)}
             for fn in sorted(needed - implements):
-                flag = next(f for f, fns in FLAG_FUNCTIONS.items() if fn in fns)
+                flag = next(f for f, fns in flags.items() if fn in fns)
                 problems.append(f"{fmu.name}: {name} does not implement {fn}, which {flag}=\"true\" needs")
     return problems

@@ -20,7 +20,7 @@ from pathlib import Path
 from orchestrator.cosim.stop import STOP, Stopped, pause_here, stop_on_signals
 
 #: the commands that stop at their next safe point on a signal and say so; the others (seconds of
-#: work: build, track-static, materials, export-ssp, fmu-env) finish what they do first
+#: work: build, track-static, materials, export-ssp, export-fmu, fmu-env) finish what they do first
 REPORTS_STOPS = ("run", "study", "sweep", "design")
 DEFAULT_SSP_OUT = Path("build/railtrack.ssp")
 
@@ -495,6 +495,53 @@ def _export_ssp(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------ export-fmu
+def _add_export_fmu(subparsers) -> None:
+    case_names = _case_names()
+    p = subparsers.add_parser(
+        "export-fmu",
+        help="write one FMU of the coupled system for a case: an FMU Manipulation Toolbox container of the track, "
+             "vehicle and contact FMUs with the case's parameters and static start as start values (for Simulink, "
+             "Dymola, fmusim and other hosts that take one FMU)")
+    p.add_argument("--case", default="HMA-RFI_17C", choices=case_names, metavar="CASE",
+                   help="the case: " + ", ".join(case_names) + " (default HMA-RFI_17C)")
+    p.add_argument("--out", help="output file (default build/railtrack_<case>.fmu, '-' and '.' in the case as '_')")
+    p.add_argument("--config", help="scenario TOML for vehicle, speed, irregularity, contact and FMU paths "
+                                    "(default: the default scenario; its track parameters are overridden by the case)")
+    p.add_argument("--step", type=_positive_float, default=None,
+                   help="the container's internal communication step [s] (default 5e-6, as export-ssp; see "
+                        "docs/toolchains.md)")
+    p.add_argument("--stop-time", type=_positive_float,
+                   help="stop time of the DefaultExperiment [s] (default: the end of the pass)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version of the container's interface (default 2; the embedded FMUs are FMI 2.0)")
+    p.set_defaults(func=_export_fmu)
+
+
+def _export_fmu(args) -> int:
+    # deferred: this command's modules only (`railtrack --help` loads none)
+    from orchestrator.cosim.build_all import ensure_default_fmus, train_track_fmu
+    from orchestrator.cosim.fmu_pair import wheel_count
+    from orchestrator.cosim.scenario import Scenario, load_scenario
+    from orchestrator.interop.fmu_container import ContainerToolMissing, default_experiment, export_fmu
+
+    sc = load_scenario(Path(args.config)) if args.config else Scenario(plots=False)
+    ensure_default_fmus([sc.track_fmu, *(v.fmu for v in sc.vehicles)])
+    if sc.train:   # one load point per wheel of the train
+        sc = sc.with_(track_fmu=train_track_fmu(sc.track_fmu, sum(wheel_count(v.fmu) for v in sc.vehicles)))
+    step = {} if args.step is None else {"step": args.step}
+    try:
+        out = export_fmu(None if args.out is None else Path(args.out), scenario=sc, case=args.case,
+                         stop_time=args.stop_time, fmi_version=args.fmi, **step)
+    except ContainerToolMissing as exc:
+        print(f"railtrack export-fmu: {exc}", file=sys.stderr)
+        return 2
+    exp = default_experiment(out)
+    print(f"wrote {out} (case {args.case}; FMI {args.fmi}.0 container; DefaultExperiment {exp[0]:g} .. {exp[1]:g} s, "
+          f"internal step {exp[2]:g} s)")
+    return 0
+
+
 # ------------------------------------------------------------------ sweep
 def _add_sweep(subparsers) -> None:
     p = subparsers.add_parser("sweep", help="run a parametric / Monte Carlo sweep on Dask (resumable)",
@@ -697,6 +744,7 @@ def make_parser() -> argparse.ArgumentParser:
     _add_study(sub)
     _add_design(sub)
     _add_export_ssp(sub)
+    _add_export_fmu(sub)
     _add_sweep(sub)
     _add_fmu_env(sub)
     return parser

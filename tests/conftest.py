@@ -9,10 +9,23 @@ from pathlib import Path
 
 import pytest
 from fmpy import extract
+from host_tools import find_fmusim
 
 from fmu_track.build import build_track_fmu
 
 os.environ.setdefault("RAILTRACK_FMU_DIR", str(Path(__file__).resolve().parents[1] / "build"))
+
+
+@pytest.fixture(scope="session")
+def fmusim() -> Path:
+    """fmusim built for FMI 2.0 (tests/host_tools.py)."""
+    return find_fmusim(2)
+
+
+@pytest.fixture(scope="session")
+def fmusim3() -> Path:
+    """fmusim built for FMI 3.0 (tests/host_tools.py)."""
+    return find_fmusim(3)
 
 
 @pytest.fixture(scope="session")

@@ -8,10 +8,8 @@ fmusim tests skip, unless ``RAILTRACK_REQUIRE_HOSTS=1`` (set by .ci/run) makes t
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
-import os
 import shutil
 import subprocess
 import zipfile
@@ -19,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from host_tools import PLAIN, check_ok, run_fmusim, unavailable
 
 from fmu_common.code_identity import source_hash
 
@@ -26,31 +25,9 @@ pytestmark = [pytest.mark.fmu, pytest.mark.hosts]
 
 ROOT = Path(__file__).resolve().parents[1]
 HOSTS = Path(__file__).resolve().parent / "hosts"
-PLAIN = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/")}
 #: a small track (10 sleepers) keeps each fmusim run well under a second
 SMALL_TRACK = {"n_sleepers": 10, "n_modes_rail": 20, "n_modes_subballast": 20}
 RUNS = 20  # repeated runs of each FMU: every one must exit with code 0
-
-
-def _unavailable(reason: str):
-    if os.environ.get("RAILTRACK_REQUIRE_HOSTS") == "1":
-        pytest.fail(reason)
-    pytest.skip(reason)
-
-
-@pytest.fixture(scope="session")
-def fmusim() -> Path:
-    for cand in (os.environ.get("RAILTRACK_FMUSIM"), shutil.which("fmusim"),
-                 str(ROOT / "build" / "fmusim" / "build" / "fmusim" / "fmusim")):
-        if cand and os.access(cand, os.X_OK):
-            return Path(cand)
-    if shutil.which("cmake") is None and os.environ.get("RAILTRACK_REQUIRE_HOSTS") != "1":
-        _unavailable("fmusim not found (set RAILTRACK_FMUSIM or run tests/hosts/fmusim/build.sh build/fmusim)")
-    res = subprocess.run([str(HOSTS / "fmusim" / "build.sh"), str(ROOT / "build" / "fmusim")],
-                         capture_output=True, text=True)
-    if res.returncode != 0:
-        _unavailable(f"building fmusim failed: {res.stdout[-2000:]}{res.stderr[-2000:]}")
-    return Path(res.stdout.strip().splitlines()[-1])
 
 
 @pytest.fixture(scope="session")
@@ -58,7 +35,7 @@ def minihost(tmp_path_factory) -> Path:
     import fmpy
 
     if shutil.which("gcc") is None:
-        _unavailable("gcc not found (needed for the minimal C host)")
+        unavailable("gcc not found (needed for the minimal C host)")
     exe = tmp_path_factory.mktemp("minihost") / "minihost"
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
     subprocess.run(["gcc", "-O1", "-Wall", f"-I{headers}", str(HOSTS / "minihost.c"), "-o", str(exe), "-ldl"],
@@ -80,29 +57,6 @@ def unzipped(fmu_dir, tmp_path_factory):
             so.chmod(0o755)
         out[fmu.stem] = d
     return out
-
-
-def run_fmusim(fmusim, fmu, *, stop=2e-4, step=1e-4, start_values=None, extra=(), env=None, out=None):
-    """Run fmusim on ``fmu``; returns (process, {column: array})."""
-    out = out or Path(fmu).with_suffix(".csv")
-    cmd = [str(fmusim), "--interface-type", "cs", "--stop-time", repr(stop), "--output-interval", repr(step),
-           "--output-file", str(out), *extra]
-    for k, v in (start_values or {}).items():
-        cmd += ["--start-value", k, str(v)]
-    cmd.append(str(fmu))
-    proc = subprocess.run(cmd, env=dict(PLAIN, **(env or {})), capture_output=True, text=True, timeout=120)
-    data = {}
-    if proc.returncode == 0 and out.exists():
-        with open(out, newline="") as f:
-            rows = list(csv.reader(f))
-        cols = list(zip(*[[float(x) for x in r] for r in rows[1:]], strict=True))
-        data = {name: np.array(col) for name, col in zip(rows[0], cols, strict=True)}
-    return proc, data
-
-
-def check_ok(proc):
-    assert proc.returncode == 0, f"exit code {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-    assert "[Fatal]" not in proc.stdout + proc.stderr and "[Error]" not in proc.stdout + proc.stderr, proc.stdout + proc.stderr
 
 
 def start_of(fmu, name):
