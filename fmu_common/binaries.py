@@ -64,8 +64,10 @@ FLAG_FUNCTIONS_3 = {
     "providesAdjointDerivatives": ("fmi3GetAdjointDerivative",),
 }
 
-#: the flag-dependent functions pythonfmu's own library implements (its state functions)
-STOCK_IMPLEMENTS = frozenset(FLAG_FUNCTIONS["canGetAndSetFMUstate"] + FLAG_FUNCTIONS["canSerializeFMUstate"])
+#: the flag-dependent functions pythonfmu's and pythonfmu3's own libraries implement (their state
+#: functions; cppfmu's fmi_functions.cpp forwards them to the slave)
+STOCK_IMPLEMENTS = frozenset(FLAG_FUNCTIONS["canGetAndSetFMUstate"] + FLAG_FUNCTIONS["canSerializeFMUstate"]
+                             + FLAG_FUNCTIONS_3["canGetAndSetFMUState"] + FLAG_FUNCTIONS_3["canSerializeFMUState"])
 
 MARKER = "railtrackImplements_"
 

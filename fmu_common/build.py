@@ -195,8 +195,12 @@ def build_fmu(
     error_proxy: bool = True,
     dependencies: Mapping[str, Sequence[str]] | None = None,
     default_experiment: Mapping[str, float] | None = None,
+    fmi_version: int = 2,
 ) -> Path:
     """Build ``dest`` (an .fmu path) from ``script`` with ``packages`` in its resources.
+
+    ``fmi_version`` 3: an FMI 3.0 co-simulation FMU of the same slave class (pythonfmu3 and
+    :mod:`fmu_common.fmi3_adapter`; see :func:`_build_into3`).
 
     ``config`` is written to ``resources/railtrack_build.json`` (build-time options such
     as the number of load points, with the source hash and the modelDescription's GUID, which
@@ -210,13 +214,45 @@ def build_fmu(
     final.parent.mkdir(parents=True, exist_ok=True)
     # written aside and renamed into place: an FMU in ``dest`` is whole, even if the build is killed
     dest = final.with_name(f".{final.name}.{os.getpid()}.tmp")
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version = {fmi_version!r} is not one of [2, 3]")
     try:
-        _build_into(script, dest, packages, config, specs, error_proxy, default_experiment, dependencies)
+        if fmi_version == 3:
+            _build_into3(script, dest, packages, config, specs, default_experiment, dependencies)
+        else:
+            _build_into(script, dest, packages, config, specs, error_proxy, default_experiment, dependencies)
         os.replace(dest, final)
     finally:
         if dest.exists():
             dest.unlink()
     return final
+
+
+def _stage_resources(tmp: Path, script: Path, packages: Sequence[Path], config: dict) -> tuple[dict, list[Path]]:
+    """The build configuration (``config`` with the sources' digests) and the files every FMU
+    carries in its resources besides its packages: railtrack_build.json, requirements.txt and
+    the building Python's settings, written into ``tmp``. FileNotFoundError for a missing package."""
+    for p in packages:
+        if not p.exists():
+            raise FileNotFoundError(f"{p} (to bundle into the FMU) does not exist")
+    full = dict(config, source_hash=source_hash(packages), package_hashes=package_hashes([*packages, script]))
+    files = {CONFIG_FILE: json.dumps(full, indent=1), "requirements.txt": REQUIREMENTS, PYTHON_FILE: settings_text()}
+    for name, text in files.items():
+        (tmp / name).write_text(text, encoding="utf-8")
+    return full, [tmp / name for name in files]
+
+
+def _final_items(zin: zipfile.ZipFile, full: dict):
+    """(name, data) of the builder's FMU without caches, the build configuration ``full``
+    (with the modelDescription's GUID) written into it."""
+    for item in zin.infolist():
+        name = item.filename
+        if "__pycache__" in name:
+            continue
+        data = zin.read(name)
+        if name == f"resources/{CONFIG_FILE}":
+            data = json.dumps(full, indent=1).encode("utf-8")
+        yield name, data
 
 
 def _build_into(script: Path, dest: Path, packages, config, specs, error_proxy, default_experiment,
@@ -225,17 +261,8 @@ def _build_into(script: Path, dest: Path, packages, config, specs, error_proxy, 
     packages = [Path(p).resolve() for p in packages]
     with tempfile.TemporaryDirectory(prefix="railtrack_build_") as tmp:
         tmp = Path(tmp)
-        cfg = tmp / CONFIG_FILE
-        full = dict(config or {}, source_hash=source_hash(packages),
-                    package_hashes=package_hashes([*packages, script]))
-        cfg.write_text(json.dumps(full, indent=1), encoding="utf-8")
-        req = tmp / "requirements.txt"
-        req.write_text(REQUIREMENTS, encoding="utf-8")
-        py = tmp / PYTHON_FILE
-        py.write_text(settings_text(), encoding="utf-8")
-        for p in packages:
-            if not p.exists():
-                raise FileNotFoundError(f"{p} (to bundle into the FMU) does not exist")
+        full, staged = _stage_resources(tmp, script, packages, config or {})
+        cfg, req, py = staged
         raw = FmuBuilder.build_FMU(
             script,
             dest=tmp / "raw.fmu",
@@ -250,13 +277,7 @@ def _build_into(script: Path, dest: Path, packages, config, specs, error_proxy, 
             full["guid"] = ET.fromstring(md).get("guid")
             proxy = _compile_proxy(model_id, tmp, _derivative_map(md, specs)) if error_proxy else None
             with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
-                for item in zin.infolist():
-                    name = item.filename
-                    if "__pycache__" in name:
-                        continue
-                    data = zin.read(name)
-                    if name == f"resources/{CONFIG_FILE}":
-                        data = json.dumps(full, indent=1).encode("utf-8")
+                for name, data in _final_items(zin, full):
                     if name == "modelDescription.xml":
                         # input derivatives need the proxy (pythonfmu's binary has no such function)
                         data = _finish_model_description(data, specs, experiment=default_experiment,
@@ -270,6 +291,111 @@ def _build_into(script: Path, dest: Path, packages, config, specs, error_proxy, 
                     zout.writestr(name, data)
     if dependencies is not None:
         declare_output_dependencies(dest, dependencies)
+
+
+#: the FMI 3.0 entry script of an FMU: the FMI 2.0 slave class behind the adapter (pythonfmu3
+#: finds the class whose bases name Fmi3Slave)
+_FMI3_ENTRY = '''"""FMI 3.0 entry of the {cls} FMU: the FMI 2.0 slave {module}.{cls} behind fmu_common.fmi3_adapter."""
+from pythonfmu3 import Fmi3Slave
+
+from fmu_common.fmi3_adapter import Fmi3Adapter
+from {module} import {cls} as _Fmi2Slave
+
+
+class {cls}(Fmi3Adapter, Fmi3Slave):
+    SLAVE = _Fmi2Slave
+'''
+
+
+def _slave_class_name(script: Path) -> str:
+    """The slave class of an FMU script: the class whose name is the script's file name in
+    CamelCase (railtrack_track.py: RailtrackTrack), as every FMU script of the project names it."""
+    return "".join(part.capitalize() for part in script.stem.split("_"))
+
+
+def _finish_model_description3(xml_bytes: bytes, specs: Sequence[VarSpec], experiment: Mapping[str, float] | None,
+                               dependencies: Mapping[str, Sequence[str]] | None) -> bytes:
+    """FMI 3.0: units (``unit`` and UnitDefinitions), min/max, the DefaultExperiment, and the
+    outputs' dependencies by value reference."""
+    root = ET.fromstring(xml_bytes)
+    table = {s.name: s for s in specs}
+    variables = root.find("ModelVariables")
+    vr_of = {v.get("name"): v.get("valueReference") for v in variables}
+    used = set()
+    for var in variables:
+        spec = table.get(var.get("name"))
+        if spec is None:
+            continue
+        if spec.type == "Real" and spec.unit:
+            var.set("unit", spec.unit)
+            used.add(spec.unit)
+        for key, value in range_attributes(spec).items():
+            var.set(key, value)
+    children = [c.tag for c in root]
+    for old in ("UnitDefinitions", "DefaultExperiment"):
+        el = root.find(old)
+        if el is not None:
+            root.remove(el)
+    children = [c.tag for c in root]
+    pos = max(i for i, tag in enumerate(children) if tag in ("ModelExchange", "CoSimulation", "ScheduledExecution")) + 1
+    if used:
+        ud = ET.Element("UnitDefinitions")
+        for u in sorted(used):
+            ET.SubElement(ud, "Unit", name=u)
+        root.insert(pos, ud)
+    experiment = DEFAULT_EXPERIMENT if experiment is None else experiment
+    if experiment:
+        de = ET.Element("DefaultExperiment", {k: repr(float(v)) for k, v in experiment.items()})
+        root.insert([c.tag for c in root].index("ModelVariables"), de)
+    if dependencies is not None:
+        for out in root.find("ModelStructure").findall("Output"):
+            name = next(n for n, vr in vr_of.items() if vr == out.get("valueReference"))
+            if name not in dependencies:
+                raise ValueError(f"no dependencies declared for the output {name!r}")
+            deps = [vr_of[n] for n in dependencies[name]]
+            out.set("dependencies", " ".join(deps))
+            out.set("dependenciesKind", " ".join(["dependent"] * len(deps)))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _build_into3(script: Path, dest: Path, packages, config, specs, default_experiment, dependencies) -> None:
+    """The FMI 3.0 build of :func:`build_fmu` into ``dest``: pythonfmu3 builds an entry script
+    that runs the FMI 2.0 slave class of ``script`` (bundled beside it, with pythonfmu for its
+    base class) through :class:`fmu_common.fmi3_adapter.Fmi3Adapter`; the modelDescription is
+    finished as in FMI 2.0. The binaries are pythonfmu3's own (no proxy)."""
+    # deferred: pythonfmu3 only for FMI 3.0 builds
+    import pythonfmu
+    from pythonfmu3.builder import FmuBuilder as Fmu3Builder
+
+    packages = [Path(p).resolve() for p in packages]
+    with tempfile.TemporaryDirectory(prefix="railtrack_build3_") as tmp:
+        tmp = Path(tmp)
+        cls = _slave_class_name(script)
+        entry = tmp / f"{script.stem}_fmi3.py"
+        entry.write_text(_FMI3_ENTRY.format(cls=cls, module=script.stem), encoding="utf-8")
+        full, staged = _stage_resources(tmp, script, packages, dict(config or {}, fmi_version=3))
+        raw = Fmu3Builder.build_FMU(
+            entry, dest=tmp / "raw.fmu",
+            project_files=packages + [script, Path(pythonfmu.__file__).parent, *staged],
+            canGetAndSetFMUState=True, canSerializeFMUState=True,
+        )
+        for name in (entry.stem, script.stem):
+            sys.modules.pop(name, None)
+        with zipfile.ZipFile(raw) as zin:
+            md = zin.read("modelDescription.xml")
+            full["guid"] = ET.fromstring(md).get("instantiationToken")
+            with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+                for name, data in _final_items(zin, full):
+                    if name == "modelDescription.xml":
+                        data = _finish_model_description3(data, specs, default_experiment, dependencies)
+                    zout.writestr(name, data)
+
+
+def fmu_file_name(name: str, fmi_version: int) -> str:
+    """The file name of an FMU's FMI ``fmi_version`` build: ``name`` for FMI 2.0, with ``_fmi3``
+    before ``.fmu`` for FMI 3.0 (track.fmu, track_fmi3.fmu)."""
+    return name if fmi_version == 2 else name.removesuffix(".fmu") + "_fmi3.fmu"
 
 
 def package_dir(module) -> Path:

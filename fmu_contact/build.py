@@ -26,8 +26,10 @@ SCRIPT = package_dir(fmu_contact) / "railtrack_contact.py"
 CONTACT_FMU = "contact.fmu"
 
 
-def build_contact_fmu(dest: Path, n_contacts: int = DEFAULT_CONTACTS, profile_csv: Path | None = None) -> Path:
-    """Write the contact FMU with ``n_contacts`` contacts to ``dest`` (an .fmu path).
+def build_contact_fmu(dest: Path, n_contacts: int = DEFAULT_CONTACTS, profile_csv: Path | None = None,
+                      fmi_version: int = 2) -> Path:
+    """Write the contact FMU with ``n_contacts`` contacts to ``dest`` (an .fmu path), FMI
+    ``fmi_version`` (2 or 3) co-simulation.
 
     ``profile_csv`` (optional): a measured profile (columns x [m], z [m]) bundled as
     ``resources/irregularity.csv``, the default of ``irregularity.csv_file`` (kind = 2).
@@ -53,7 +55,8 @@ def build_contact_fmu(dest: Path, n_contacts: int = DEFAULT_CONTACTS, profile_cs
             staged = Path(tmp) / DEFAULT_CSV
             shutil.copyfile(src, staged)
             packages.append(staged)
-        build_fmu(SCRIPT, dest, packages, variable_specs(config), config, dependencies=output_dependencies(config))
+        build_fmu(SCRIPT, dest, packages, variable_specs(config), config, dependencies=output_dependencies(config),
+                  fmi_version=fmi_version)
     return dest
 
 

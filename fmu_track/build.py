@@ -12,15 +12,16 @@ from fmu_track.interface import DEFAULT_LOADS, variable_specs
 SCRIPT = package_dir(fmu_track) / "railtrack_track.py"
 
 
-def build_track_fmu(dest: Path, n_loads: int = DEFAULT_LOADS) -> Path:
-    """Write the track FMU with ``n_loads`` load points to ``dest`` (an .fmu path)."""
+def build_track_fmu(dest: Path, n_loads: int = DEFAULT_LOADS, fmi_version: int = 2) -> Path:
+    """Write the track FMU with ``n_loads`` load points to ``dest`` (an .fmu path), FMI
+    ``fmi_version`` (2 or 3) co-simulation."""
     if int(n_loads) != n_loads or n_loads < 1:
         raise ValueError(f"n_loads = {n_loads!r} must be an integer >= 1")
     config = {"n_loads": int(n_loads)}
     specs = variable_specs(config)
     return build_fmu(
         SCRIPT, Path(dest), [package_dir(fmu_common), package_dir(fmu_track)], specs, config,
-        dependencies=output_dependencies(specs),
+        dependencies=output_dependencies(specs), fmi_version=fmi_version,
     )
 
 

@@ -63,7 +63,7 @@ def _build(args) -> int:
     # deferred: this command's modules only (`railtrack --help` loads none)
     from orchestrator.cosim.build_all import build_all
 
-    for path in build_all(_fmu_folder(args.out), n_loads=args.loads):
+    for path in build_all(_fmu_folder(args.out), n_loads=args.loads, fmi_versions=args.fmi):
         print(f"wrote {path}")
     return 0
 
@@ -718,6 +718,9 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default: the project's FMU folder, which scenarios use: $RAILTRACK_FMU_DIR, "
                         "else the user cache, ~/.cache/railtrack-cosim/fmus on Linux)")
+    b.add_argument("--fmi", type=int, nargs="+", choices=(2, 3), default=[2], metavar="VERSION",
+                   help="FMI versions to build: 2 (default: track.fmu, ...; every run, study and export uses these), "
+                        "3 (track_fmi3.fmu, ...: FMI 3.0 co-simulation of the same slaves), or both: --fmi 2 3")
     b.set_defaults(func=_build)
 
     t = sub.add_parser("track-static", help="build the FMUs and run the track FMU under a static load")

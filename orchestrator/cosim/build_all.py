@@ -15,20 +15,28 @@ from orchestrator.cosim.default_fmus import PROJECT_FMUS, default_fmu_dir, is_pr
 DEFAULT_LOADS = 4
 
 
-def build_all(out: Path, n_loads: int = DEFAULT_LOADS) -> list[Path]:
+def build_all(out: Path, n_loads: int = DEFAULT_LOADS, fmi_versions: Iterable[int] = (2,)) -> list[Path]:
     """Build track.fmu (with ``n_loads`` load points), the vehicle FMUs and contact.fmu (with
-    ``n_loads`` contacts) into ``out``."""
+    ``n_loads`` contacts) into ``out``, for each of ``fmi_versions`` (2: those names; 3: the
+    FMI 3.0 versions, ``track_fmi3.fmu``, ...)."""
     # deferred: the builders load pythonfmu's (~50 ms); a run whose FMUs are current needs none
+    from fmu_common.build import fmu_file_name
     from fmu_contact import build as contact_build
     from fmu_track.build import build_track_fmu
     from fmu_vehicle import build as vehicle_build
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-
-    paths = [build_track_fmu(out / "track.fmu", n_loads=n_loads)]
-    paths += vehicle_build.build_vehicle_fmus(out)
-    paths.append(contact_build.build_contact_fmu(out / contact_build.CONTACT_FMU, n_contacts=n_loads))
+    versions = list(dict.fromkeys(fmi_versions))
+    bad = [v for v in versions if v not in (2, 3)]
+    if bad or not versions:
+        raise ValueError(f"fmi_versions = {list(fmi_versions)!r}: each must be 2 or 3")
+    paths = []
+    for v in versions:
+        paths.append(build_track_fmu(out / fmu_file_name("track.fmu", v), n_loads=n_loads, fmi_version=v))
+        paths += vehicle_build.build_vehicle_fmus(out, fmi_version=v)
+        paths.append(contact_build.build_contact_fmu(out / fmu_file_name(contact_build.CONTACT_FMU, v),
+                                                     n_contacts=n_loads, fmi_version=v))
     return paths
 
 

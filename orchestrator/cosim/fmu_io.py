@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import calloc, extract, free, platform, read_model_description, sharedLibraryExtension
+from fmpy import calloc, extract, free, platform, platform_tuple, read_model_description, sharedLibraryExtension
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -32,15 +32,21 @@ from fmpy.fmi2 import (
 
 from fmu_common.code_identity import fmu_config
 from fmu_common.remembered import remembered
+from orchestrator.cosim.fmu_io3 import FMU3LoggingSlave, rate_input
 from orchestrator.cosim.suggest import did_you_mean
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+#: the FMI versions of the co-simulation FMUs the master runs (fmiVersion attributes)
+FMI_VERSIONS = ("2.0", "3.0")
+#: FMI 3.0 variable types -> the FMI 2.0 type the master treats them as
+_FMI2_TYPE = {"Float64": "Real", "Float32": "Real", **{t: "Integer" for t in (
+    "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")}}
 #: messages kept per instance (the newest; a failing call reports those it logged)
 MESSAGES_KEPT = 50
 
 
 class FmuLoadError(ValueError):
-    """An FMU that cannot be used: unreadable, not FMI 2.0 co-simulation, or incomplete."""
+    """An FMU that cannot be used: unreadable, not FMI 2.0 or 3.0 co-simulation, or incomplete."""
 
 
 class FmuCallError(FMICallException):
@@ -128,7 +134,7 @@ class Channel:
     vrs: object  # ctypes array of fmi2ValueReference
     buf: object  # ctypes array of fmi2Real
     n: int
-    orders: object = None  # ctypes array of derivative orders (1), made by set_derivatives
+    orders: object = None  # set_derivatives': the derivative orders (1), or an FMI 3.0 FMU's rate-input Channel
     view: np.ndarray | None = None  # the buffer as a numpy array (no copy)
 
     def __post_init__(self):
@@ -244,31 +250,34 @@ def _read_description(path: Path):
             version = ET.fromstring(z.read("modelDescription.xml")).get("fmiVersion")
     except (KeyError, ET.ParseError, zipfile.BadZipFile) as exc:
         raise FmuLoadError(f"{path}: no readable modelDescription.xml ({exc})") from None
-    if version != "2.0":
-        raise FmuLoadError(f"{path} is an FMI {version} FMU; railtrack needs FMI 2.0 co-simulation")
+    if version not in FMI_VERSIONS:
+        raise FmuLoadError(f"{path} is an FMI {version} FMU; railtrack needs FMI 2.0 or 3.0 co-simulation")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds
         raise FmuLoadError(f"{path}: cannot read modelDescription.xml ({exc})") from None
-    if md.fmiVersion != "2.0":
-        raise FmuLoadError(f"{path} is an FMI {md.fmiVersion} FMU; railtrack needs FMI 2.0 co-simulation")
     if md.coSimulation is None:
-        raise FmuLoadError(f"{path} has no CoSimulation interface; railtrack needs FMI 2.0 co-simulation")
+        raise FmuLoadError(f"{path} has no CoSimulation interface; railtrack needs FMI 2.0 or 3.0 co-simulation")
+    if md.fmiVersion.startswith("3"):   # FMI 3.0 type names as the master reads them (FMI 2.0's)
+        for v in md.modelVariables:
+            v.type = _FMI2_TYPE.get(v.type, v.type)
     return md
 
 
-def check_binary(path: Path, model_identifier: str) -> None:
+def check_binary(path: Path, model_identifier: str, fmi3: bool = False) -> None:
     """FmuLoadError naming the FMU and the platforms it has binaries for, unless it has the
-    shared library fmpy loads on this machine (``binaries/<platform>/<modelIdentifier><ext>``)."""
+    shared library fmpy loads on this machine (``binaries/<platform>/<modelIdentifier><ext>``;
+    FMI 3.0 names the platform by its tuple, x86_64-linux)."""
     with zipfile.ZipFile(path) as z:
         names = z.namelist()
-    if f"binaries/{platform}/{model_identifier}{sharedLibraryExtension}" in names:
+    here = platform_tuple if fmi3 else platform
+    if f"binaries/{here}/{model_identifier}{sharedLibraryExtension}" in names:
         return
     platforms = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
                         and n.split("/")[1] and not n.endswith("/")})
     has = ("binaries for " + ", ".join(platforms)) if platforms else "no binaries at all"
-    raise FmuLoadError(f"{path} cannot run on this machine ({platform}): it has {has}, and no "
-                       f"binaries/{platform}/{model_identifier}{sharedLibraryExtension}")
+    raise FmuLoadError(f"{path} cannot run on this machine ({here}): it has {has}, and no "
+                       f"binaries/{here}/{model_identifier}{sharedLibraryExtension}")
 
 
 class FmuSlave:
@@ -284,25 +293,29 @@ class FmuSlave:
         if built is not None and built != self.guid:
             raise FmuLoadError(f"{self.path}: modelDescription.xml has GUID {self.guid}, but the FMU was built "
                                f"with GUID {built} (its modelDescription was replaced or edited): rebuild it")
-        check_binary(self.path, self.md.coSimulation.modelIdentifier)
+        check_binary(self.path, self.md.coSimulation.modelIdentifier, self.md.fmiVersion.startswith("3"))
         self.unzip_dir = extract(str(self.path))
         self.can_get_set_state = bool(self.md.coSimulation.canGetAndSetFMUstate)
         instantiated = False
+        self.fmi3 = self.md.fmiVersion.startswith("3")
         try:
-            self.fmu = FMU2LoggingSlave(
-                guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name,
-            )
+            kw = dict(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                      modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+            self.fmu = FMU3LoggingSlave(FmuCallError, **kw) if self.fmi3 else FMU2LoggingSlave(**kw)
             try:
-                self.fmu.instantiate(callbacks=self.fmu.callbacks_struct(), loggingOn=False)
+                if self.fmi3:
+                    self.fmu.instantiate_logged()
+                else:
+                    self.fmu.instantiate(callbacks=self.fmu.callbacks_struct(), loggingOn=False)
             except Exception as exc:  # fmpy: "Failed to instantiate model"; the FMU's log says why
                 said = " | ".join(m for _, _, m in self.fmu.log) or "the FMU logged no message"
-                raise FmuLoadError(f"{self.path}: fmi2Instantiate failed: {said}") from exc
+                what = "fmi3InstantiateCoSimulation" if self.fmi3 else "fmi2Instantiate"
+                raise FmuLoadError(f"{self.path}: {what} failed: {said}") from exc
             instantiated = True
             # the calls of every communication step, without fmpy's wrapper frames
-            self._get_real, self._set_real, self._do_step, self._set_derivatives = (
-                self.fmu.direct(f) for f in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep",
-                                             "fmi2SetRealInputDerivatives"))
+            self._get_real, self._set_real, self._do_step = (
+                self.fmu.direct(f) for f in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep"))
+            self._set_derivatives = None if self.fmi3 else self.fmu.direct("fmi2SetRealInputDerivatives")
         finally:
             if not instantiated:  # the extracted copy goes on every path
                 shutil.rmtree(self.unzip_dir, ignore_errors=True)
@@ -336,11 +349,23 @@ class FmuSlave:
 
     @property
     def can_interpolate_inputs(self) -> bool:
-        """True when the FMU declares canInterpolateInputs (takes fmi2SetRealInputDerivatives)."""
+        """True when the FMU takes first derivatives of its inputs: it declares
+        canInterpolateInputs (FMI 2.0, fmi2SetRealInputDerivatives), or (FMI 3.0, which has no
+        input derivatives in co-simulation) it has the explicit rate inputs of this project's
+        interface (``load[j].speed``, ``*.force_rate``; :func:`fmu_io3.rate_input`)."""
+        if self.fmi3:
+            rates = [rate_input(v.name) for v in self.md.modelVariables if v.causality == "input"]
+            return any(r is not None and r in self.variables for r in rates)
         return bool(self.md.coSimulation.canInterpolateInputs)
 
     def set_derivatives(self, ch: Channel, values) -> None:
-        """fmi2SetRealInputDerivatives, first order, for the channel's inputs (one call)."""
+        """First derivatives of the channel's inputs (one call): fmi2SetRealInputDerivatives
+        (order 1); for an FMI 3.0 FMU, fmi3SetFloat64 of the matching rate inputs."""
+        if self.fmi3:
+            if ch.orders is None:   # the rate inputs' channel, made once
+                ch.orders = self.channel([rate_input(n) or n for n in ch.names])
+            self.set(ch.orders, values)
+            return
         if ch.orders is None:
             ch.orders = (ctypes.c_int * ch.n)(*([1] * ch.n))
         ch.view[:] = values
