@@ -177,11 +177,39 @@ def _compile_proxy(model_identifier: str, out_dir: Path, derivatives: Sequence[t
     cmd = [
         "gcc", "-shared", "-fPIC", "-O2", "-std=gnu11",
         f"-I{_fmpy_headers()}", f"-I{include}", f'-DINNER_NAME="{inner}"', *deriv,
-        str(HERE / "error_proxy.c"), str(HERE / "python_boot.c"), "-o", str(target), "-ldl",
+        str(HERE / "error_proxy.c"), str(HERE / "proxy_common.c"), str(HERE / "python_boot.c"), "-o", str(target), "-ldl",
     ]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         warnings.warn(f"error proxy not compiled (errors will surface as fmi2Discard/OK): {res.stderr.strip()}", stacklevel=2)
+        return None
+    return target
+
+
+def _compile_proxy3(model_identifier: str, out_dir: Path) -> Path | None:
+    """Compile the FMI 3.0 proxy (error_proxy3.c) for this platform; None if that is not possible here."""
+    if not sys.platform.startswith("linux") or shutil.which("gcc") is None:
+        return None
+    # deferred: the generator of the proxy's forwarders, for FMI 3.0 builds only
+    from .fmi3_forwarders import forwarders
+
+    include = sysconfig.get_config_var("INCLUDEPY") or sysconfig.get_paths()["include"]
+    if not (Path(include) / "Python.h").exists():
+        warnings.warn(f"FMI 3.0 proxy not compiled: no Python.h in {include} (install the Python development headers)",
+                      stacklevel=2)
+        return None
+    (out_dir / "fmi3_forwarders.inc").write_text(
+        forwarders((_fmpy_headers() / "fmi3FunctionTypes.h").read_text(encoding="utf-8")), encoding="utf-8")
+    target = out_dir / f"{model_identifier}.so"
+    cmd = [
+        "gcc", "-shared", "-fPIC", "-O2", "-std=gnu11", f"-I{_fmpy_headers()}", f"-I{include}", f"-I{HERE}",
+        f"-I{out_dir}", f'-DINNER_NAME="{model_identifier}{INNER_SUFFIX}.so"',
+        str(HERE / "error_proxy3.c"), str(HERE / "proxy_common.c"), str(HERE / "python_boot.c"), "-o", str(target), "-ldl",
+    ]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        warnings.warn(f"FMI 3.0 proxy not compiled (the FMU keeps pythonfmu3's binary): {res.stderr.strip()}",
+                      stacklevel=2)
         return None
     return target
 
@@ -363,7 +391,10 @@ def _build_into3(script: Path, dest: Path, packages, config, specs, default_expe
     """The FMI 3.0 build of :func:`build_fmu` into ``dest``: pythonfmu3 builds an entry script
     that runs the FMI 2.0 slave class of ``script`` (bundled beside it, with pythonfmu for its
     base class) through :class:`fmu_common.fmi3_adapter.Fmi3Adapter`; the modelDescription is
-    finished as in FMI 2.0. The binaries are pythonfmu3's own (no proxy)."""
+    finished as in FMI 2.0. On Linux with gcc the FMI 3.0 proxy (error_proxy3.c: the Python
+    start in any host, fmi3Error for a logged error) becomes the x86_64-linux binary, with
+    pythonfmu3's library beside it; pythonfmu3's Windows library stays (it implements what the
+    modelDescription declares: FMI 3.0 has no input derivatives to declare)."""
     # deferred: pythonfmu3 only for FMI 3.0 builds
     import pythonfmu
     from pythonfmu3.builder import FmuBuilder as Fmu3Builder
@@ -375,9 +406,11 @@ def _build_into3(script: Path, dest: Path, packages, config, specs, default_expe
         entry = tmp / f"{script.stem}_fmi3.py"
         entry.write_text(_FMI3_ENTRY.format(cls=cls, module=script.stem), encoding="utf-8")
         full, staged = _stage_resources(tmp, script, packages, dict(config or {}, fmi_version=3))
+        base = tmp / "pythonfmu"   # pythonfmu's Python sources, for the FMI 2.0 slave's base class (not its binaries)
+        shutil.copytree(Path(pythonfmu.__file__).parent, base, ignore=shutil.ignore_patterns("resources", "__pycache__"))
         raw = Fmu3Builder.build_FMU(
             entry, dest=tmp / "raw.fmu",
-            project_files=packages + [script, Path(pythonfmu.__file__).parent, *staged],
+            project_files=packages + [script, base, *staged],
             canGetAndSetFMUState=True, canSerializeFMUState=True,
         )
         for name in (entry.stem, script.stem):
@@ -385,10 +418,16 @@ def _build_into3(script: Path, dest: Path, packages, config, specs, default_expe
         with zipfile.ZipFile(raw) as zin:
             md = zin.read("modelDescription.xml")
             full["guid"] = ET.fromstring(md).get("instantiationToken")
+            model_id = ET.fromstring(md).find("CoSimulation").get("modelIdentifier")
+            proxy = _compile_proxy3(model_id, tmp)
             with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
                 for name, data in _final_items(zin, full):
                     if name == "modelDescription.xml":
                         data = _finish_model_description3(data, specs, default_experiment, dependencies)
+                    if proxy is not None and name == f"binaries/x86_64-linux/{model_id}.so":
+                        zout.writestr(f"binaries/x86_64-linux/{model_id}{INNER_SUFFIX}.so", data)
+                        zout.write(proxy, name)
+                        continue
                     zout.writestr(name, data)
 
 

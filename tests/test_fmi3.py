@@ -8,12 +8,14 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
+from host_tools import check_ok, run_fmusim
 
 from fmu_common.binaries import binary_problems
 from orchestrator.cosim.build_all import build_all
@@ -144,6 +146,48 @@ def test_fmi3_errors_name_the_input_as_in_fmi2(fmu_dir, fmu3_dir):
     text = str(exc.value)
     assert "fmi3ExitInitializationMode" in text and "zone_start_fraction = 0.9 must be < zone_end_fraction" in text
     assert "fmi2" not in text
+
+
+#: fmusim runs of each FMI 3.0 FMU, from a plain environment (as the FMI 2.0 host tests)
+RUNS = 20
+SMALL_TRACK = {"n_sleepers": 10, "n_modes_rail": 20, "n_modes_subballast": 20}
+
+
+@pytest.mark.hosts
+@pytest.mark.parametrize("name", NAMES)
+def test_fmi3_fmusim_runs_every_fmu_from_a_plain_environment(fmusim3, fmu3_dir, tmp_path, name):
+    sv = SMALL_TRACK if name == "track" else {}
+
+    def one(i):
+        return run_fmusim(fmusim3, fmu3_dir / f"{name}_fmi3.fmu", stop=1e-4, start_values=sv, out=tmp_path / f"{i}.csv")
+
+    with ThreadPoolExecutor(2) as pool:  # two processes at a time (2 cores)
+        runs = list(pool.map(one, range(RUNS)))
+    for proc, _ in runs:
+        check_ok(proc)
+    assert len(runs[0][1]["time"]) == 2
+
+
+@pytest.mark.hosts
+def test_fmi3_fmusim_gets_the_error_and_the_static_load(fmusim3, fmu_dir, fmu3_dir, tmp_path):
+    """A rejected parameter is an error with its message (the proxy's fmi3Error); the track
+    under a static load gives the FMI 2.0 track's deflection in fmusim."""
+    proc, _ = run_fmusim(fmusim3, fmu3_dir / "contact_fmi3.fmu", start_values={"c_h": -1.0}, out=tmp_path / "x.csv")
+    assert proc.returncode != 0
+    assert "c_h = -1.0 is outside the accepted range" in proc.stdout + proc.stderr
+    sv = {**SMALL_TRACK, "load[1].x": 3.25, "load[1].force": 1e4}
+    p3, d3 = run_fmusim(fmusim3, fmu3_dir / "track_fmi3.fmu", stop=1e-3, start_values=sv, out=tmp_path / "t3.csv")
+    check_ok(p3)
+    s2 = FmuSlave(fmu_dir / "track.fmu", "t2")
+    s2.set_start_values(sv)
+    s2.fmu.setupExperiment(startTime=0.0)
+    s2.fmu.enterInitializationMode()
+    s2.fmu.exitInitializationMode()
+    ch = s2.channel(["load[1].displacement"])
+    for k in range(10):
+        s2.do_step(k * 1e-4, 1e-4)
+    assert d3["load[1].displacement"][-1] == pytest.approx(float(s2.get(ch)[0]), rel=1e-12)
+    s2.close()
 
 
 def test_cli_builds_the_fmi3_fmus(tmp_path):
