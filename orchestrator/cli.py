@@ -473,12 +473,15 @@ def _add_export_ssp(subparsers) -> None:
                    help="communication step of the DefaultExperiment [s] (default: orchestrator.interop.ssp.DEFAULT_SSP_STEP, "
                         "5e-6; see docs/toolchains.md)")
     p.add_argument("--stop-time", type=_positive_float, help="stop time [s] (default: the end of the pass, as in `railtrack run`)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version of the project's FMUs in the package (default 2; 3: their FMI 3.0 versions, "
+                        "built when missing; an FMU of one's own stays as it is)")
     p.set_defaults(func=_export_ssp)
 
 
 def _export_ssp(args) -> int:
     # deferred: this command's modules only (`railtrack --help` loads none)
-    from orchestrator.cosim.build_all import ensure_default_fmus, train_track_fmu
+    from orchestrator.cosim.build_all import ensure_default_fmus, fmi3_versions, train_track_fmu
     from orchestrator.cosim.fmu_pair import wheel_count
     from orchestrator.cosim.scenario import Scenario, load_scenario
     from orchestrator.interop.ssp import export_ssp, read_experiment
@@ -487,10 +490,17 @@ def _export_ssp(args) -> int:
     ensure_default_fmus([sc.track_fmu, *(v.fmu for v in sc.vehicles)])
     if sc.train:   # one load point per wheel of the train: one vehicle component per vehicle
         sc = sc.with_(track_fmu=train_track_fmu(sc.track_fmu, sum(wheel_count(v.fmu) for v in sc.vehicles)))
+    if args.fmi == 3:
+        if sc.train:
+            print("railtrack export-ssp: --fmi 3 exports one vehicle: a train's track FMU (track_<n>loads.fmu) "
+                  "has no FMI 3.0 build", file=sys.stderr)
+            return 2
+        v3 = fmi3_versions([sc.track_fmu, sc.vehicle_fmu])
+        sc = sc.with_(track_fmu=v3[sc.track_fmu], vehicle_fmu=v3[sc.vehicle_fmu])
     step = {} if args.step is None else {"step": args.step}
-    out = export_ssp(Path(args.out), scenario=sc, case=args.case, stop_time=args.stop_time, **step)
+    out = export_ssp(Path(args.out), scenario=sc, case=args.case, stop_time=args.stop_time, fmi_version=args.fmi, **step)
     exp = read_experiment(out)
-    print(f"wrote {out} (case {args.case}; parameter sets: {', '.join(_case_names())}; "
+    print(f"wrote {out} (case {args.case}; FMI {args.fmi}.0 FMUs; parameter sets: {', '.join(_case_names())}; "
           f"DefaultExperiment {exp.start_time:g} .. {exp.stop_time:g} s, step {exp.step:g} s)")
     return 0
 

@@ -22,6 +22,7 @@ from orchestrator.cosim.build_all import build_all
 from orchestrator.cosim.fmu_io import FmuCallError, FmuSlave
 from orchestrator.cosim.run import run
 from orchestrator.cosim.scenario import Scenario
+from orchestrator.interop.ssp import export_ssp, run_fmpy_master, standard_cases
 
 pytestmark = pytest.mark.fmu
 
@@ -188,6 +189,26 @@ def test_fmi3_fmusim_gets_the_error_and_the_static_load(fmusim3, fmu_dir, fmu3_d
         s2.do_step(k * 1e-4, 1e-4)
     assert d3["load[1].displacement"][-1] == pytest.approx(float(s2.get(ch)[0]), rel=1e-12)
     s2.close()
+
+
+def test_an_fmi3_ssp_runs_in_the_fmpy_master_as_the_fmi2_one(fmu_dir, fmu3_dir, tmp_path):
+    """The SSP of the FMI 3.0 FMUs (the contact FMU built as FMI 3.0 too) gives the FMI 2.0
+    package's forces bit for bit in the project's fmpy master (libcosimpy 0.0.6 and fmpy's
+    simulate_ssp take FMI 2.0 FMUs only: docs/toolchains.md)."""
+    case = [c for c in standard_cases() if c.name == "HMA-RFI_17C"]
+    runs = {}
+    for v, d, suffix in ((2, fmu_dir, ""), (3, fmu3_dir, "_fmi3")):
+        sc = Scenario(track_fmu=str(d / f"track{suffix}.fmu"), vehicle_fmu=str(d / f"vehicle_aln668{suffix}.fmu"),
+                      plots=False)
+        ssp = export_ssp(tmp_path / f"{v}.ssp", scenario=sc, cases=case, case="HMA-RFI_17C", stop_time=2e-4,
+                         fmi_version=v)
+        with zipfile.ZipFile(ssp) as z:
+            versions = {ET.fromstring(zipfile.ZipFile(z.open(n)).read("modelDescription.xml")).get("fmiVersion")
+                        for n in z.namelist() if n.endswith(".fmu")}
+        assert versions == {f"{v}.0"}
+        runs[v] = run_fmpy_master(ssp, stop_time=2e-4)
+    np.testing.assert_array_equal(runs[3].forces, runs[2].forces)
+    assert len(runs[3].time) == 40
 
 
 def test_cli_builds_the_fmi3_fmus(tmp_path):

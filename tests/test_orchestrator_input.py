@@ -125,15 +125,17 @@ def test_corrupt_and_non_fmi2_files(fmu_dir, tmp_path):
     junk.write_bytes(b"not a zip at all")
     with pytest.raises(FmuLoadError, match="not an FMU"):
         CoupledFmus(fmu_dir / "track.fmu", junk, HertzContact(1e11), NoIrregularity(), 1e-4)
-    fmi3 = tmp_path / "fmi3.fmu"
-    with zipfile.ZipFile(fmu_dir / "vehicle_sprung.fmu") as zin, zipfile.ZipFile(fmi3, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = data.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"')
-            zout.writestr(item, data)
-    with pytest.raises(FmuLoadError, match="FMI 2.0"):
-        CoupledFmus(fmu_dir / "track.fmu", fmi3, HertzContact(1e11), NoIrregularity(), 1e-4)
+    for version, words in (("1.0", "is an FMI 1.0 FMU; railtrack needs FMI 2.0 or 3.0"),
+                           ("3.0", "cannot read modelDescription.xml")):   # an FMI 2.0 description labelled 3.0
+        other = tmp_path / f"fmi{version}.fmu"
+        with zipfile.ZipFile(fmu_dir / "vehicle_sprung.fmu") as zin, zipfile.ZipFile(other, "w") as zout:
+            for item in zin.infolist():
+                data = zin.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = data.replace(b'fmiVersion="2.0"', f'fmiVersion="{version}"'.encode())
+                zout.writestr(item, data)
+        with pytest.raises(FmuLoadError, match=words):
+            CoupledFmus(fmu_dir / "track.fmu", other, HertzContact(1e11), NoIrregularity(), 1e-4)
     with pytest.raises(FmuLoadError, match="does not exist"):
         CoupledFmus(fmu_dir / "track.fmu", tmp_path / "nope.fmu", HertzContact(1e11), NoIrregularity(), 1e-4)
 

@@ -129,3 +129,34 @@ def train_track_fmu(track_fmu: str | Path, n_wheels: int, say: Callable[[str], N
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
     return str(path)
+
+
+def fmi3_versions(paths: Iterable[str | Path], say: Callable[[str], None] = print) -> dict[str, str]:
+    """The FMI 3.0 version of each of ``paths`` that is one of the project's FMUs in the default
+    folder (``track.fmu`` -> ``track_fmi3.fmu`` there), built first when missing or built from
+    other sources; other paths map to themselves (an FMU of one's own stays as it is)."""
+    # deferred: the builders' helper (pythonfmu), for FMI 3.0 exports only
+    from fmu_common.build import fmu_file_name
+
+    paths = [str(p) for p in paths]
+    out = {p: p for p in paths}
+    ours = [p for p in paths if is_project_fmu(p)]
+    if not ours:
+        return out
+    ensure_default_fmus(ours, say)
+    folder = default_fmu_dir()
+    targets = {p: folder / fmu_file_name(Path(p).name, 3) for p in ours}
+    package = {"track": "fmu_track", "vehicle_aln668": "fmu_vehicle", "vehicle_sprung": "fmu_vehicle",
+               "contact": "fmu_contact"}
+    stale = [t for t in targets.values() if not t.exists() or fmu_config(t).get("source_hash") != _expected_hash(
+        package[t.name.removesuffix("_fmi3.fmu")])]
+    if stale:
+        say(f"building the project's FMI 3.0 FMUs into {folder} ...")
+        tmp = Path(tempfile.mkdtemp(prefix=".building-", dir=folder))
+        try:
+            for built in build_all(tmp, fmi_versions=(3,)):
+                os.replace(built, folder / built.name)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    out.update({p: str(t) for p, t in targets.items()})
+    return out

@@ -13,6 +13,7 @@ from typing import Mapping, Sequence
 
 from fmpy.ssp.ssd import find_components, read_ssd
 
+from fmu_common.build import fmu_file_name
 from fmu_contact.build import CONTACT_FMU, build_contact_fmu
 from orchestrator.cosim.fmu_io import read_description
 from orchestrator.cosim.fmu_pair import indexed_count
@@ -211,7 +212,7 @@ def _case_dir(case: str) -> str:
 def export_ssp(out: Path = Path("build/railtrack.ssp"), scenario: Scenario | None = None,
                cases: Sequence[SspCase] | None = None, case: str | None = None,
                step: float = DEFAULT_SSP_STEP, stop_time: float | None = None,
-               force_rates: bool = True) -> Path:
+               force_rates: bool = True, fmi_version: int = 2) -> Path:
     """Write the SSP archive ``out`` and return its path.
 
     scenario: vehicle, speed, irregularity, contact, FMU paths (default ``Scenario()``: the
@@ -221,7 +222,8 @@ def export_ssp(out: Path = Path("build/railtrack.ssp"), scenario: Scenario | Non
     step [s]: communication step of the DefaultExperiment; stop_time [s]: default the
     orchestrator's end time for the pass; force_rates: wire contact[j].force_rate to the
     track's and vehicle's force-rate inputs (first-order hold; False: the forces are held
-    over a step). ValueError for unknown cases or FMU variables.
+    over a step); fmi_version: of the contact FMU built for the package (the scenario names the
+    track's and vehicles'). ValueError for unknown cases or FMU variables.
     """
     sc = scenario if scenario is not None else Scenario(plots=False)
     cases = tuple(cases) if cases is not None else standard_cases()
@@ -246,7 +248,8 @@ def export_ssp(out: Path = Path("build/railtrack.ssp"), scenario: Scenario | Non
         comps = vehicle_components(sc)
         counts = [vehicle_wheel_count(Path(v.fmu)) for _, v in comps]
         n = sum(counts)
-        contact_fmu = build_contact_fmu(Path(tmp) / CONTACT_FMU, n, profile_csv=csv)
+        contact_fmu = build_contact_fmu(Path(tmp) / fmu_file_name(CONTACT_FMU, fmi_version), n, profile_csv=csv,
+                                        fmi_version=fmi_version)
         starts = {c.name: compute_static_start(case_scenario(sc, c)) for c in cases}
         paths = {"track": Path(sc.track_fmu), **{name: Path(v.fmu) for name, v in comps}, "contact": contact_fmu}
         components = tuple(paths)
