@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 from pythonfmu.builder import FmuBuilder  # imported first: a loaded FMU may later put its own pythonfmu on sys.path
+from pythonfmu3.builder import FmuBuilder as Fmu3Builder  # the same for pythonfmu3 (FMI 3.0 builds)
 
 from .code_identity import CONFIG_FILE, package_hashes, source_hash
 from .python_env import settings_text
@@ -395,9 +396,15 @@ def _build_into3(script: Path, dest: Path, packages, config, specs, default_expe
     start in any host, fmi3Error for a logged error) becomes the x86_64-linux binary, with
     pythonfmu3's library beside it; pythonfmu3's Windows library stays (it implements what the
     modelDescription declares: FMI 3.0 has no input derivatives to declare)."""
-    # deferred: pythonfmu3 only for FMI 3.0 builds
+    # deferred: the packages' folders, for FMI 3.0 builds only
     import pythonfmu
-    from pythonfmu3.builder import FmuBuilder as Fmu3Builder
+    import pythonfmu3
+
+    if not (Path(pythonfmu3.__file__).parent / "resources" / "binaries").is_dir():
+        raise RuntimeError(
+            f"pythonfmu3 was imported from {Path(pythonfmu3.__file__).parent}, the resources folder of an FMU loaded "
+            "in this process, which has no binaries to build with: build the FMUs before loading any FMI 3.0 "
+            "pythonfmu FMU in-process")
 
     packages = [Path(p).resolve() for p in packages]
     with tempfile.TemporaryDirectory(prefix="railtrack_build3_") as tmp:

@@ -18,11 +18,10 @@ from fmpy.validation import validate_fmu
 from host_tools import check_ok, run_fmusim
 
 from fmu_common.binaries import binary_problems
-from orchestrator.cosim.build_all import build_all
 from orchestrator.cosim.fmu_io import FmuCallError, FmuSlave
 from orchestrator.cosim.run import run
 from orchestrator.cosim.scenario import Scenario
-from orchestrator.interop.ssp import export_ssp, run_fmpy_master, standard_cases
+from orchestrator.interop.ssp import run_fmpy_master
 
 pytestmark = pytest.mark.fmu
 
@@ -31,8 +30,11 @@ NAMES = ("track", "vehicle_aln668", "vehicle_sprung", "contact")
 
 @pytest.fixture(scope="module")
 def fmu3_dir(tmp_path_factory) -> Path:
+    """The FMI 3.0 FMUs, built by `railtrack build --fmi 3` (the command under test)."""
     d = tmp_path_factory.mktemp("fmi3")
-    build_all(d, fmi_versions=(3,))
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "build", "--out", str(d), "--fmi", "3"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
     return d
 
 
@@ -191,17 +193,19 @@ def test_fmi3_fmusim_gets_the_error_and_the_static_load(fmusim3, fmu_dir, fmu3_d
     s2.close()
 
 
-def test_an_fmi3_ssp_runs_in_the_fmpy_master_as_the_fmi2_one(fmu_dir, fmu3_dir, tmp_path):
-    """The SSP of the FMI 3.0 FMUs (the contact FMU built as FMI 3.0 too) gives the FMI 2.0
-    package's forces bit for bit in the project's fmpy master (libcosimpy 0.0.6 and fmpy's
-    simulate_ssp take FMI 2.0 FMUs only: docs/toolchains.md)."""
-    case = [c for c in standard_cases() if c.name == "HMA-RFI_17C"]
+def test_an_fmi3_ssp_runs_in_the_fmpy_master_as_the_fmi2_one(tmp_path):
+    """`railtrack export-ssp --fmi 3` (the project's FMI 3.0 FMUs, the contact FMU built as FMI
+    3.0 too) gives the FMI 2.0 package's forces bit for bit in the project's fmpy master
+    (libcosimpy 0.0.6 and fmpy's simulate_ssp take FMI 2.0 FMUs only: docs/toolchains.md). The
+    packages are written by the command in a process of their own: a build after FMI 3.0 FMUs
+    were loaded here would find pythonfmu3 without its binaries (refused in one line)."""
     runs = {}
-    for v, d, suffix in ((2, fmu_dir, ""), (3, fmu3_dir, "_fmi3")):
-        sc = Scenario(track_fmu=str(d / f"track{suffix}.fmu"), vehicle_fmu=str(d / f"vehicle_aln668{suffix}.fmu"),
-                      plots=False)
-        ssp = export_ssp(tmp_path / f"{v}.ssp", scenario=sc, cases=case, case="HMA-RFI_17C", stop_time=2e-4,
-                         fmi_version=v)
+    for v in (2, 3):
+        ssp = tmp_path / f"{v}.ssp"
+        proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "export-ssp", "--fmi", str(v), "--out", str(ssp),
+                               "--stop-time", "2e-4"], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        assert f"FMI {v}.0 FMUs" in proc.stdout
         with zipfile.ZipFile(ssp) as z:
             versions = {ET.fromstring(zipfile.ZipFile(z.open(n)).read("modelDescription.xml")).get("fmiVersion")
                         for n in z.namelist() if n.endswith(".fmu")}
@@ -211,11 +215,21 @@ def test_an_fmi3_ssp_runs_in_the_fmpy_master_as_the_fmi2_one(fmu_dir, fmu3_dir, 
     assert len(runs[3].time) == 40
 
 
-def test_cli_builds_the_fmi3_fmus(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "build", "--out", str(tmp_path), "--fmi", "3"],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert sorted(p.name for p in tmp_path.glob("*.fmu")) == sorted(f"{n}_fmi3.fmu" for n in NAMES)
+def test_an_fmi3_build_after_fmi3_fmus_were_loaded_is_refused_in_one_line(fmu3_dir, tmp_path):
+    """In a process that loaded an FMI 3.0 FMU first, pythonfmu3 is the FMU's bundled copy."""
+    code = ("import sys; from orchestrator.cosim.fmu_io import FmuSlave; s = FmuSlave(sys.argv[1], 'c'); "
+            "from fmu_contact.build import build_contact_fmu\n"
+            "try:\n build_contact_fmu(sys.argv[2], 4, fmi_version=3)\n"
+            "except RuntimeError as e:\n print(e); sys.exit(2)")
+    proc = subprocess.run([sys.executable, "-c", code, str(fmu3_dir / "contact_fmi3.fmu"), str(tmp_path / "c.fmu")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    (line,) = proc.stdout.strip().splitlines()
+    assert "build the FMUs before loading" in line and not (tmp_path / "c.fmu").exists()
+
+
+def test_cli_builds_the_fmi3_fmus(fmu3_dir, tmp_path):
+    assert sorted(p.name for p in fmu3_dir.glob("*.fmu")) == sorted(f"{n}_fmi3.fmu" for n in NAMES)
     bad = subprocess.run([sys.executable, "-m", "orchestrator.cli", "build", "--out", str(tmp_path), "--fmi", "4"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--fmi" in bad.stderr.strip().splitlines()[-1]

@@ -19,7 +19,12 @@ from host_tools import run_fmusim
 from fmu_common.binaries import binary_problems
 from orchestrator.cosim.run import run
 from orchestrator.cosim.scenario import IrregularityConfig, Scenario
-from orchestrator.interop.fmu_container import container_description, default_experiment, export_fmu, model_identifier
+from orchestrator.interop.fmu_container import (
+    container_description,
+    container_from_ssp,
+    default_experiment,
+    model_identifier,
+)
 from orchestrator.interop.ssp import case_scenario, component_parameter_sets, export_ssp, run_libcosim, standard_cases
 
 pytest.importorskip("fmu_manipulation_toolbox", reason="FMU Manipulation Toolbox not installed ('.[toolchains]')")
@@ -42,10 +47,16 @@ def harsh(fmu_dir) -> Scenario:
 
 
 @pytest.fixture(scope="module")
-def containers(harsh, tmp_path_factory) -> dict[int, Path]:
+def case_ssp(harsh, tmp_path_factory) -> Path:
+    """The case's SSP over the segment (what export_fmu builds its container from)."""
+    return export_ssp(tmp_path_factory.mktemp("ssp") / "case.ssp", scenario=harsh,
+                      cases=[c for c in standard_cases() if c.name == CASE], case=CASE, step=STEP, stop_time=SEGMENT)
+
+
+@pytest.fixture(scope="module")
+def containers(case_ssp, tmp_path_factory) -> dict[int, Path]:
     d = tmp_path_factory.mktemp("containers")
-    return {v: export_fmu(d / f"railtrack_{v}.fmu", scenario=harsh, case=CASE, step=STEP, stop_time=SEGMENT,
-                          fmi_version=v) for v in (2, 3)}
+    return {v: container_from_ssp(case_ssp, d / f"railtrack_{v}.fmu", STEP, fmi_version=v) for v in (2, 3)}
 
 
 @pytest.fixture(scope="module")
@@ -66,10 +77,8 @@ def _forces(data: dict) -> np.ndarray:
     return np.column_stack([data[c] for c in cols])
 
 
-def test_the_container_equals_libcosim_on_the_cases_ssp(harsh, forces, tmp_path):
-    ssp = export_ssp(tmp_path / "case.ssp", scenario=harsh, cases=[c for c in standard_cases() if c.name == CASE],
-                     case=CASE, step=STEP, stop_time=SEGMENT)
-    lc = run_libcosim(ssp, stop_time=SEGMENT)
+def test_the_container_equals_libcosim_on_the_cases_ssp(case_ssp, forces):
+    lc = run_libcosim(case_ssp, stop_time=SEGMENT)
     data = forces[2]
     F, t = _forces(data), data["time"]
     m = min(len(t) - 1, len(lc.time))    # fmusim's record starts at t0, libcosim's after the first step
@@ -100,12 +109,10 @@ def test_the_container_starts_in_the_static_start_and_agrees_with_railtrack_run(
         assert abs(ours - ref) <= DELAY_ERROR * ref, (key, ours, ref)
 
 
-def test_every_start_value_is_the_ssp_parameter_set(harsh, tmp_path):
-    ssp = export_ssp(tmp_path / "case.ssp", scenario=harsh, cases=[c for c in standard_cases() if c.name == CASE],
-                     case=CASE)
-    desc = container_description(ssp, model_identifier(CASE), STEP)
+def test_every_start_value_is_the_ssp_parameter_set(case_ssp):
+    desc = container_description(case_ssp, model_identifier(CASE), STEP)
     given = {(fmu.removesuffix("_fmu.fmu"), port): value for fmu, port, value in desc["start"]}
-    expected = {(comp, name): value for comp, values in component_parameter_sets(ssp).items()
+    expected = {(comp, name): value for comp, values in component_parameter_sets(case_ssp).items()
                 for name, (_, value) in values.items()}
     assert given == expected
     assert desc["fmu"][0] == "contact_fmu.fmu" and desc["fmu"][-1] == "track_fmu.fmu"   # the loop is cut at the contact

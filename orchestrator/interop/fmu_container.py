@@ -124,36 +124,57 @@ def _finish_description(fmu: Path, start: float, stop: float, step: float) -> No
             z.writestr(info, xml if info.filename == "modelDescription.xml" else data)
 
 
-def export_fmu(out: Path | None = None, scenario: Scenario | None = None, case: str = DEFAULT_CASE,
-               step: float = DEFAULT_SSP_STEP, stop_time: float | None = None, fmi_version: int = 2) -> Path:
-    """Write the container FMU of ``case`` to ``out`` (default ``build/<model identifier>.fmu``)
-    and return its path.
-
-    scenario: vehicle(s), speed, irregularity, contact and FMU paths, as for
-    :func:`~orchestrator.interop.ssp_export.export_ssp`; step [s]: the container's internal
-    communication step (the embedded FMUs' exchange); stop_time [s]: the DefaultExperiment's
-    stop (default the end of the pass); fmi_version: the container's interface, 2 or 3.
-    ValueError for an unknown case or version; ContainerToolMissing without the toolbox.
-    """
-    if fmi_version not in CONTAINER_FMI_VERSIONS:
-        raise ValueError(f"fmi_version = {fmi_version!r} is not one of {list(CONTAINER_FMI_VERSIONS)}")
-    cases = [c for c in standard_cases() if c.name == case]
-    if not cases:
-        raise ValueError(f"case {case!r} is not one of {[c.name for c in standard_cases()]}")
+def _assembly_class():
+    """FMU Manipulation Toolbox's Assembly; ContainerToolMissing when it is not installed."""
     try:
         # deferred: an optional dependency (the `toolchains` extra), needed by this export only
         from fmu_manipulation_toolbox.assembly import Assembly
     except ImportError as exc:
         raise ContainerToolMissing("export-fmu needs FMU Manipulation Toolbox: pip install "
                                    "'fmu-manipulation-toolbox>=2.0' (or the project's '.[toolchains]' extra)") from exc
-    name = model_identifier(case)
-    out = Path(out) if out is not None else Path("build") / f"{name}.fmu"
+    return Assembly
+
+
+def export_fmu(out: Path | None = None, scenario: Scenario | None = None, case: str = DEFAULT_CASE,
+               step: float = DEFAULT_SSP_STEP, stop_time: float | None = None, fmi_version: int = 2) -> Path:
+    """Write the container FMU of ``case`` to ``out`` (default ``build/<model identifier>.fmu``)
+    and return its path: the case's SSP (:func:`~orchestrator.interop.ssp_export.export_ssp`)
+    made into one FMU by :func:`container_from_ssp`.
+
+    scenario: vehicle(s), speed, irregularity, contact and FMU paths, as for export_ssp; step
+    [s]: the container's internal communication step (the embedded FMUs' exchange); stop_time
+    [s]: the DefaultExperiment's stop (default the end of the pass); fmi_version: the
+    container's interface, 2 or 3. ValueError for an unknown case or version;
+    ContainerToolMissing without the toolbox.
+    """
+    if fmi_version not in CONTAINER_FMI_VERSIONS:
+        raise ValueError(f"fmi_version = {fmi_version!r} is not one of {list(CONTAINER_FMI_VERSIONS)}")
+    cases = [c for c in standard_cases() if c.name == case]
+    if not cases:
+        raise ValueError(f"case {case!r} is not one of {[c.name for c in standard_cases()]}")
+    _assembly_class()   # before the SSP's static start: a missing toolbox is said at once
+    out = Path(out) if out is not None else Path("build") / f"{model_identifier(case)}.fmu"
     if out.is_dir():
-        raise ValueError(f"--out {out} is a folder: the FMU is one file (e.g. --out {out / (name + '.fmu')})")
+        raise ValueError(f"--out {out} is a folder: the FMU is one file (e.g. --out {out / (model_identifier(case) + '.fmu')})")
+    with tempfile.TemporaryDirectory(prefix="railtrack_container_") as tmp:
+        ssp = export_ssp(Path(tmp) / "case.ssp", scenario=scenario, cases=cases, case=case, step=step,
+                         stop_time=stop_time)
+        return container_from_ssp(ssp, out, step, fmi_version)
+
+
+def container_from_ssp(ssp: Path, out: Path, step: float = DEFAULT_SSP_STEP, fmi_version: int = 2) -> Path:
+    """Write the container FMU of a one-case SSP archive (its bound case) to ``out``: the
+    description of :func:`container_description`, built by the toolbox, with the SSP's
+    DefaultExperiment; ``step`` [s]: the internal communication step."""
+    if fmi_version not in CONTAINER_FMI_VERSIONS:
+        raise ValueError(f"fmi_version = {fmi_version!r} is not one of {list(CONTAINER_FMI_VERSIONS)}")
+    assembly = _assembly_class()
+    ssp, out = Path(ssp), Path(out)
+    case = next(iter({v for values in _bound_cases(ssp) for v in values}), None)
+    name = model_identifier(case or out.stem)
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="railtrack_container_") as tmp:
         tmp = Path(tmp)
-        ssp = export_ssp(tmp / "case.ssp", scenario=scenario, cases=cases, case=case, step=step, stop_time=stop_time)
         exp = read_experiment(ssp)
         desc = container_description(ssp, name, step)
         with zipfile.ZipFile(ssp) as z:
@@ -167,7 +188,7 @@ def export_fmu(out: Path | None = None, scenario: Scenario | None = None, case: 
         # cut (see above); a description it cannot build raises
         tool_log.setLevel(logging.CRITICAL)
         try:
-            Assembly(tmp / "railtrack.json", fmu_directory=tmp).make_fmu(fmi_version=fmi_version)
+            assembly(tmp / "railtrack.json", fmu_directory=tmp).make_fmu(fmi_version=fmi_version)
         finally:
             tool_log.setLevel(level)
         built = tmp / f"{name}.fmu"
@@ -180,3 +201,12 @@ def export_fmu(out: Path | None = None, scenario: Scenario | None = None, case: 
             if part.exists():
                 part.unlink()
     return out
+
+
+def _bound_cases(ssp: Path) -> list[set[str]]:
+    """The case names of the parameter sets the SSD binds, per component
+    (``resources/parameters/<case>/<component>.ssv``)."""
+    with zipfile.ZipFile(ssp) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    return [{b.get("source").split("/")[2]} for b in root.iter() if b.tag.endswith("}ParameterBinding")
+            and b.get("source", "").startswith("resources/parameters/")]
