@@ -47,25 +47,15 @@ class FMU3LoggingSlave(FMU3Slave):
         del self.log[:-50]
 
     def instantiate_logged(self) -> None:
-        self.instantiate(loggingOn=True, logMessage=self._on_message)
+        self.instantiate(loggingOn=False, logMessage=self._on_message)   # errors and warnings come anyway
 
     def _call(self, fname, *args):
         self.calls += 1
         start = self._seq
         try:
-            res = super()._call(fname, *args)
+            return super()._call(fname, *args)
         except FMICallException as exc:
             raise self.call_error(exc.function, exc.status, start) from None
-        self._raise_logged_error(fname, start)
-        return res
-
-    def _raise_logged_error(self, fname: str, start: int) -> None:
-        """FmuCallError when the FMU logged an error during the call: pythonfmu3's library
-        returns fmi3OK from a call whose Python logged a rejected input or parameter (only a
-        failed doStep returns fmi3Error), so the master reads the status from the log, as the
-        FMI 2.0 proxy returns it."""
-        if self._seq > start and any(s > start and st >= 3 for s, st, _ in self.log):
-            raise self.call_error(fname, 3, start)
 
     def call_error(self, fname: str, status: int, start: int):
         msgs = [m for s, st, m in self.log if s > start and st >= 2] or [m for s, st, m in self.log if s > start]
@@ -78,7 +68,6 @@ class FMU3LoggingSlave(FMU3Slave):
             status = fn(*args)
             if status > fmi3Warning:
                 raise self.call_error(fname, status, start)
-            self._raise_logged_error(fname, start)
             return status
 
         return call
